@@ -1,0 +1,182 @@
+"""`evogen-dist`: the Hydra entry point, the same on one rank or under mpirun / srun.
+
+Only rank 0 runs Hydra (composition, output directory, logging, multirun); the other ranks
+serve evaluations and receive each job's resolved config from it. Bad input is one line on
+stderr and exit code 2; see driver.EXIT_* for the other codes.
+"""
+
+from __future__ import annotations
+
+import os
+
+# Before numpy loads: one BLAS/OpenMP thread per rank, or ranks fight for the cores.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import sys  # noqa: E402
+from dataclasses import replace  # noqa: E402
+from typing import Any  # noqa: E402
+
+PROG = "evogen-dist"
+# Overrides a resumed run may change; anything else must equal the logged run's value.
+RESUMABLE_CHANGES = ("resume", "optimizer.max_generations", "optimizer.max_evaluations",
+                     "optimizer.max_wall_time", "sim.threads", "run.overwrite")
+
+
+def fail(message: str) -> None:
+    print(f"{PROG}: error: {' '.join(message.split())}", file=sys.stderr)
+
+
+def _flatten_error(exc: BaseException) -> str:
+    """Hydra and OmegaConf errors span several lines; make them one, with their cause."""
+    text = str(exc)
+    if exc.__cause__ is not None and str(exc.__cause__) not in text:
+        text += "\n" + str(exc.__cause__).split("\n    full_key")[0]
+    pieces: list[str] = []
+    for line in (raw.strip() for raw in text.splitlines()):
+        if line.startswith("Config search path"):
+            break
+        if not line:
+            continue
+        if pieces and pieces[-1].endswith(":"):
+            pieces[-1] += " " + line
+        elif pieces and pieces[-1].endswith(tuple("abcdefghijklmnopqrstuvwxyz_0123456789")) \
+                and ":" in pieces[-1] and " " not in line:
+            pieces[-1] += ", " + line  # a list of options
+        else:
+            pieces.append(line)
+    return "; ".join(pieces)
+
+
+def _validation_overrides(argv: list[str]) -> list[str] | None:
+    """The command line's overrides with each sweep reduced to its first value, or None when
+    Hydra only prints (--help, --cfg, --info)."""
+    from hydra._internal.utils import get_args_parser
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    args = get_args_parser().parse_args(argv)
+    if args.help or args.hydra_help or args.cfg or args.info or args.shell_completion:
+        return None
+    result = []
+    for override in OverridesParser.create().parse_overrides(args.overrides):
+        key = override.get_key_element()
+        if key.lstrip("+~").startswith("hydra"):
+            continue
+        if override.is_sweep_override():
+            first = next(iter(override.sweep_string_iterator()))
+            result.append(f"{key}={first}")
+        else:
+            result.append(override.input_line)
+    return result
+
+
+def validate(argv: list[str]) -> None:
+    """Compose and check the config before Hydra starts a job, so that any mistake is a
+    one-line error (raises ValueError with that line)."""
+    from hydra import compose, initialize_config_module
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from evogen_dist.config import register_configs, to_typed
+
+    overrides = _validation_overrides(argv)
+    if overrides is None:
+        return
+    register_configs()
+    try:
+        with initialize_config_module("evogen_dist.conf", version_base="1.3"):
+            to_typed(compose("config", overrides=overrides))
+    except (HydraException, OmegaConfBaseException) as exc:
+        raise ValueError(_flatten_error(exc)) from None
+
+
+def _get(obj: Any, dotted: str) -> Any:
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def resumed_config(cfg, overrides: list[str]):
+    """The logged run's config, with the overrides a resume may change applied.
+
+    Raises ConfigError when an override would change the problem being solved."""
+    from evogen_dist.config import ConfigError, from_yaml
+    from evogen_dist.runlog import open_run
+
+    with open_run(cfg.resume) as logged:
+        stored = from_yaml(logged.config_yaml)
+    stored = replace(stored, resume=cfg.resume)
+    for override in overrides:
+        key = override.split("=", 1)[0].lstrip("+~")
+        if key in RESUMABLE_CHANGES or key.startswith("hydra"):
+            continue
+        if key == "run.path" and os.path.abspath(cfg.run.path) == os.path.abspath(cfg.resume):
+            continue
+        try:
+            new, old = _get(cfg, key), _get(stored, key)
+        except AttributeError:
+            continue
+        if new != old:
+            shown_new = getattr(new, "name", getattr(new, "mode", new))
+            shown_old = getattr(old, "name", getattr(old, "mode", old))
+            raise ConfigError(f"resume: {key}={shown_new} differs from the logged run's "
+                              f"{shown_old!s}; a resumed run keeps its problem (start a new "
+                              "run with another run.path instead)")
+    for key in RESUMABLE_CHANGES[1:]:
+        section, name = key.split(".")
+        if any(o.split("=", 1)[0] == key for o in overrides):
+            setattr(getattr(stored, section), name, _get(cfg, key))
+    return stored
+
+
+def _master(cluster) -> int:
+    import hydra
+    from hydra.core.hydra_config import HydraConfig
+
+    from evogen_dist import driver
+    from evogen_dist.config import ConfigError, register_configs, to_typed
+    from evogen_dist.runlog import RunLogError
+
+    try:
+        validate(sys.argv[1:])
+    except ValueError as exc:
+        fail(str(exc))
+        return driver.EXIT_BAD_INPUT
+    register_configs()
+    codes: list[int] = []
+
+    @hydra.main(version_base="1.3", config_path="pkg://evogen_dist.conf", config_name="config")
+    def job(dict_cfg) -> None:
+        try:
+            cfg = to_typed(dict_cfg)
+            overrides = list(HydraConfig.get().overrides.task)
+            if cfg.resume:
+                cfg = resumed_config(cfg, overrides)
+            codes.append(driver.run_master(cfg, cluster, " ".join([PROG] + sys.argv[1:])))
+        except (ConfigError, RunLogError, driver.ResumeMismatch) as exc:
+            fail(str(exc))
+            codes.append(driver.EXIT_BAD_INPUT)
+
+    job()
+    return max(codes, default=driver.EXIT_OK)
+
+
+def main() -> None:
+    from evogen_dist import driver
+    from evogen_dist.cluster import Cluster
+
+    cluster = Cluster()
+    if not cluster.is_master:
+        sys.exit(driver.serve(cluster))
+    code = driver.EXIT_FAILED
+    try:
+        code = _master(cluster)
+    except SystemExit as exc:  # Hydra exits for --help and its own errors
+        code = exc.code if isinstance(exc.code, int) else driver.EXIT_FAILED
+    finally:
+        driver.shutdown(cluster, code)
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,119 @@
+"""The MPI layer, and the only module that imports mpi4py.
+
+Rank 0 (the master) drives; every rank, the master included, evaluates a contiguous share of
+each population. The wire carries float64 only: genomes go out with Scatterv, results come
+back with Gatherv as rows [cost, terms..., diverged, fell, distance, seconds]. Control
+messages (start a job, evaluate generation g, stop) are small broadcasts.
+
+A failure while evaluating on any rank is caught there, gathered, and raised on the master as
+EvaluationFailed naming the rank, generation, candidate and exception; the master then tells
+every rank to stop, so the job ends within seconds instead of hanging.
+"""
+
+from __future__ import annotations
+
+import socket
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from mpi4py import MPI
+from numpy.typing import NDArray
+
+from evogen_dist.evaluate import CandidateError, Evaluation
+
+
+class EvaluationFailed(RuntimeError):
+    """An exception while evaluating a candidate, on some rank."""
+
+
+@dataclass(frozen=True)
+class Gathered:
+    """A population's evaluation on the master: Evaluation plus the rank of each candidate."""
+
+    evaluation: Evaluation
+    rank: NDArray  # (P,) int32
+
+
+def split_counts(n: int, parts: int) -> NDArray:
+    """Sizes of `parts` contiguous shares of n items, as even as possible: (parts,) int."""
+    return np.diff(np.linspace(0, n, parts + 1).round().astype(np.int64))
+
+
+class Cluster:
+    """MPI.COMM_WORLD seen from this rank."""
+
+    def __init__(self) -> None:
+        self.comm = MPI.COMM_WORLD
+        self.rank = self.comm.Get_rank()
+        self.size = self.comm.Get_size()
+        self.hosts = tuple(self.comm.allgather(socket.gethostname()))  # every rank's host
+
+    @property
+    def is_master(self) -> bool:
+        return self.rank == 0
+
+    @staticmethod
+    def library_version() -> str:
+        return MPI.Get_library_version().splitlines()[0].strip()
+
+    # -- control messages --------------------------------------------------------------------
+    def broadcast(self, message: tuple | None = None) -> tuple:
+        """Master sends a control message; the other ranks receive it."""
+        return self.comm.bcast(message, root=0)
+
+    def check_all(self, error: str | None) -> None:
+        """Collective: raise on the master if any rank reports an error (rank, message)."""
+        errors = self.comm.gather(error, root=0)
+        if self.is_master:
+            failed = [(r, e) for r, e in enumerate(errors) if e is not None]
+            if failed:
+                rank, message = failed[0]
+                raise EvaluationFailed(f"rank {rank}: {message}")
+
+    def abort(self, code: int) -> None:
+        self.comm.Abort(code)
+
+    # -- populations -------------------------------------------------------------------------
+    def evaluate(self, evaluate: Callable[[NDArray], Evaluation], genomes: NDArray | None,
+                 generation: int, n_candidates: int, n_genes: int, n_terms: int
+                 ) -> Gathered | None:
+        """Collective: scatter (P, D) genomes from the master, evaluate each share with
+        `evaluate`, gather the results. Returns Gathered on the master, None elsewhere."""
+        counts = split_counts(n_candidates, self.size)
+        offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        local = np.empty((counts[self.rank], n_genes))
+        send = None
+        if self.is_master:
+            send = [np.ascontiguousarray(genomes, dtype=np.float64),
+                    (counts * n_genes, offsets * n_genes), MPI.DOUBLE]
+        self.comm.Scatterv(send, local, root=0)
+
+        width = 5 + n_terms
+        rows = np.zeros((counts[self.rank], width))
+        error = None
+        try:
+            result = evaluate(local)
+            rows[:] = np.column_stack([result.costs, result.terms, result.diverged, result.fell,
+                                       result.distance, result.eval_time_s])
+        except CandidateError as exc:  # reported to the master, which stops the whole job
+            cause = exc.__cause__
+            error = (f"generation {generation}, candidate {int(offsets[self.rank]) + exc.index}: "
+                     f"{type(cause).__name__}: {cause}")
+        except Exception as exc:
+            error = f"generation {generation}: {type(exc).__name__}: {exc}"
+        self.check_all(error)
+
+        gathered = np.empty((n_candidates, width)) if self.is_master else None
+        receive = [gathered, (counts * width, offsets * width), MPI.DOUBLE] if self.is_master \
+            else None
+        self.comm.Gatherv(rows, receive, root=0)
+        if not self.is_master:
+            return None
+        evaluation = Evaluation(
+            costs=gathered[:, 0], terms=gathered[:, 1:1 + n_terms],
+            diverged=gathered[:, 1 + n_terms].astype(bool),
+            fell=gathered[:, 2 + n_terms].astype(bool), distance=gathered[:, 3 + n_terms],
+            eval_time_s=gathered[:, 4 + n_terms])
+        rank = np.repeat(np.arange(self.size, dtype=np.int32), counts)
+        return Gathered(evaluation, rank)

@@ -1,0 +1,307 @@
+"""Typed configuration: dataclass schemas for Hydra, and the one DictConfig -> typed boundary.
+
+Every section is a dataclass registered in Hydra's ConfigStore, so a wrong type or an unknown
+key in a YAML file or an override is refused by OmegaConf. `to_typed` turns the composed
+DictConfig into these dataclasses once, at the entry point, and runs the cross-field checks
+that a schema cannot express. Units are in the field comments (SI, angles in radians).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+PARAM_KINDS = ("a", "omega", "theta", "lambda")
+"""The four signal parameters of Eq. 1: magnitude (rad), angular frequency (rad/s), phase (rad),
+impulse shape (-)."""
+
+CREATURES = ("quadruped", "hexapod", "biped_ball", "mjcf")
+SHARING_MODES = ("per_joint", "mirrored")
+REGULATORS = ("atanh", "asinh", "power")
+AGGREGATES = ("worst", "mean")
+
+
+class ConfigError(ValueError):
+    """A configuration value is not allowed; the message names the key and what is allowed."""
+
+
+@dataclass
+class CreatureConfig:
+    """Which body to simulate, and the size parameters of the built-in bodies (metres, kg/m^3)."""
+
+    name: str = "quadruped"  # quadruped | hexapod | biped_ball | mjcf
+    path: Optional[str] = None  # mjcf: the MJCF file
+    legs: Optional[Dict[str, List[str]]] = None  # mjcf: leg -> joints hip-to-foot; None: from tree
+    # Size parameters of the built-in creatures (ignored for mjcf), metres.
+    torso_length: float = 0.5
+    torso_width: float = 0.25
+    torso_height: float = 0.08
+    thigh_length: float = 0.16
+    shin_length: float = 0.18
+    foot_length: float = 0.0  # biped_ball: length of the flat foot
+    limb_radius: float = 0.025
+    stance_width: float = 0.05  # extra sideways hip offset (sprawl)
+    ball_radius: float = 0.08  # biped_ball: the rolling ball at the rear
+    density: float = 500.0  # kg/m^3
+    # PD tracking, one set of gains for every joint (paper Sec. 2.2). With the reference
+    # torque tau_ref = m g h (total mass, gravity, standing root height), in N m:
+    kp_scale: float = 4.0  # kp = kp_scale * tau_ref, N m/rad
+    dampratio: float = 1.0  # MuJoCo position-actuator damping ratio (kv from kp and inertia)
+    torque_scale: float = 0.6  # actuator forcerange = +-torque_scale * tau_ref, N m
+    # Rotor inertia of every servo: joint armature >= armature_scale * m h^2, kg m^2. Steadies
+    # the light shins and feet, so that sim.timestep can go up to 10 ms.
+    armature_scale: float = 0.005
+    self_collision: bool = True  # legs collide with each other and with the body
+
+
+@dataclass
+class SharingConfig:
+    """Genome <-> per-joint signal parameters (the paper's Sec. 2.3 sharing choices)."""
+
+    mode: str = "per_joint"  # per_joint | mirrored
+    free: List[str] = field(default_factory=lambda: list(PARAM_KINDS))  # learned kinds
+    fixed: Dict[str, float] = field(default_factory=dict)  # value of every kind not free
+    shared_omega: bool = True  # one frequency for all joints: the gait has one period
+    reference_leg: Optional[str] = None  # mirrored: the leg that is learned; None: the first
+    phase: str = "learned"  # mirrored: learned | fixed per-leg phase offsets
+    phase_offsets: Dict[str, float] = field(default_factory=dict)  # mirrored+fixed: leg -> rad
+    # Search interval of each kind; the genome lives in [0, 1] and maps linearly onto these,
+    # so one sigma0 means the same fraction of the range for every entry.
+    bounds: Dict[str, List[float]] = field(
+        default_factory=lambda: {
+            "a": [0.0, 0.6],  # rad
+            "omega": [2.0 * math.pi * 0.5, 2.0 * math.pi * 3.0],  # rad/s (0.5 to 3 Hz)
+            "theta": [-math.pi, math.pi],  # rad
+            "lambda": [-0.95, 0.95],  # -
+            "phase": [-math.pi, math.pi],  # rad, mirrored per-leg offsets
+        }
+    )
+
+
+@dataclass
+class SignalConfig:
+    """The impulse-shape regulator beta(lambda) of Eq. 2 and its alternatives."""
+
+    regulator: str = "atanh"  # atanh (Eq. 2) | asinh | power
+    beta_max: float = 8.0  # asinh/power: beta at |lambda| = 1
+    power: float = 3.0  # power: beta = beta_max * sign(l) |l|^power
+
+
+@dataclass
+class CostConfig:
+    """Weights and thresholds of the cost, Eq. 5 plus energy, speed and drift terms."""
+
+    w_distance: float = 1.0  # w_d, m: cost w_d / max(d, d_min)
+    d_min: float = 0.02  # m, floor of the forward displacement
+    w_jump: float = 1.0  # w_j, 1/m: per metre of root rise above the standing height
+    jump_margin: float = 0.05  # m of rise that is free
+    w_fall: float = 10.0  # w_b: cost of a fall at t = 0, falling to 0 at the episode's end
+    fall_height: float = 0.5  # fell when the root is below this fraction of standing height
+    fall_tilt_deg: float = 60.0  # ... or the body's up axis tilts more than this
+    w_energy: float = 0.0  # weight of the cost of transport W / (m g d), -
+    target_speed: Optional[float] = None  # m/s; with w_speed, cost w_speed |v - v*|
+    w_speed: float = 0.0  # s/m
+    w_drift: float = 0.0  # 1/m: per metre of sideways drift
+    failure_cost: float = 1000.0  # a diverged simulation's cost (finite, never NaN)
+
+
+@dataclass
+class SimConfig:
+    """Physics and episodes."""
+
+    timestep: float = 0.002  # s, implicitfast integrator
+    duration: float = 4.0  # s, the learning episode
+    early_stop: bool = True  # stop an episode once the creature has fallen
+    check_interval: float = 0.25  # s between fall checks (chunk of the rollout)
+    threads: int = 1  # threads per rank for the rank's share of candidates
+    # Robustness (beyond the paper): also score on shorter episodes and on perturbed starts
+    # and take the worst (or mean) cost. The perturbations are fixed by perturbation_seed,
+    # so evaluation stays a pure function of the genome.
+    extra_durations: List[float] = field(default_factory=list)  # s
+    perturbations: int = 0  # number of perturbed starts beside the nominal one
+    perturbation_scale: float = 0.3  # std of the start joint velocities, rad/s
+    perturbation_seed: int = 1
+    aggregate: str = "worst"  # worst | mean
+
+
+@dataclass
+class OptimizerConfig:
+    """CMA-ES (pycma) settings and stopping rules."""
+
+    popsize: int = 24
+    sigma0: float = 0.25  # in genome units: a fraction of each parameter's search interval
+    x0: float = 0.5  # start mean, every genome entry, in [0, 1]
+    max_generations: int = 100
+    max_evaluations: Optional[int] = None
+    tolfun: float = 1e-11
+    tolx: float = 1e-11
+    max_wall_time: Optional[float] = None  # s, whole run including earlier runs of a resume
+    restarts: int = 0  # pycma-style restarts with the same popsize after a stop criterion
+
+
+@dataclass
+class RunConfig:
+    """Where the run is logged."""
+
+    path: str = "runs/${creature.name}-${sharing.mode}-seed${seed}.h5"  # the HDF5 file
+    overwrite: bool = False  # allow replacing an existing file
+
+
+@dataclass
+class Config:
+    seed: int = 0
+    resume: Optional[str] = None  # path of a run file to continue
+    creature: CreatureConfig = field(default_factory=CreatureConfig)
+    sharing: SharingConfig = field(default_factory=SharingConfig)
+    signal: SignalConfig = field(default_factory=SignalConfig)
+    cost: CostConfig = field(default_factory=CostConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+
+def register_configs() -> None:
+    """Register the schema so that conf/config.yaml can extend it (defaults: - schema)."""
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(name="schema", node=Config)
+
+
+def _one_of(key: str, value: Any, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ConfigError(f"{key}: expected one of {', '.join(allowed)}, got {value!r}")
+
+
+def _positive(key: str, value: float | int | None, *, allow_zero: bool = False) -> None:
+    if value is None:
+        return
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ConfigError(f"{key}: expected a number {bound}, got {value!r}")
+
+
+def check(cfg: Config) -> Config:
+    """Cross-field checks a schema cannot express; raises ConfigError naming the key."""
+    _one_of("creature.name", cfg.creature.name, CREATURES)
+    if cfg.creature.name == "mjcf" and not cfg.creature.path:
+        raise ConfigError("creature.path: expected an MJCF file for creature=mjcf, got none")
+    for key in ("torso_length", "torso_width", "torso_height", "thigh_length", "shin_length",
+                "limb_radius", "ball_radius", "density", "kp_scale", "torque_scale"):
+        _positive(f"creature.{key}", getattr(cfg.creature, key))
+    for key in ("foot_length", "stance_width", "dampratio", "armature_scale"):
+        _positive(f"creature.{key}", getattr(cfg.creature, key), allow_zero=True)
+
+    sh = cfg.sharing
+    _one_of("sharing.mode", sh.mode, SHARING_MODES)
+    _one_of("sharing.phase", sh.phase, ("learned", "fixed"))
+    for kind in sh.free:
+        _one_of("sharing.free", kind, PARAM_KINDS)
+    if len(set(sh.free)) != len(sh.free):
+        raise ConfigError(f"sharing.free: expected each kind once, got {sh.free}")
+    for kind in sh.fixed:
+        _one_of("sharing.fixed", kind, PARAM_KINDS)
+        if kind in sh.free:
+            raise ConfigError(f"sharing.fixed.{kind}: {kind} is also in sharing.free; "
+                              "a parameter is either free or fixed")
+    for kind in PARAM_KINDS:
+        if kind not in sh.free and kind not in sh.fixed:
+            raise ConfigError(f"sharing.fixed.{kind}: required, since {kind} is not in "
+                              "sharing.free")
+    for kind, bounds in sh.bounds.items():
+        _one_of("sharing.bounds", kind, PARAM_KINDS + ("phase",))
+        if len(bounds) != 2 or not bounds[0] < bounds[1]:
+            raise ConfigError(f"sharing.bounds.{kind}: expected [low, high] with low < high, "
+                              f"got {list(bounds)}")
+    for kind in PARAM_KINDS + ("phase",):
+        if kind not in sh.bounds:
+            raise ConfigError(f"sharing.bounds.{kind}: required")
+    lam_lo, lam_hi = sh.bounds["lambda"]
+    if lam_lo <= -1.0 or lam_hi >= 1.0:
+        raise ConfigError(f"sharing.bounds.lambda: expected inside (-1, 1), got "
+                          f"{[lam_lo, lam_hi]}")
+    if sh.bounds["a"][0] < 0:
+        raise ConfigError(f"sharing.bounds.a: expected magnitudes >= 0, got {sh.bounds['a']}")
+    if sh.bounds["omega"][0] <= 0:
+        raise ConfigError(f"sharing.bounds.omega: expected > 0 rad/s, got {sh.bounds['omega']}")
+    if "lambda" in sh.fixed and not -1.0 < sh.fixed["lambda"] < 1.0:
+        raise ConfigError(f"sharing.fixed.lambda: expected inside (-1, 1), got "
+                          f"{sh.fixed['lambda']}")
+    if "a" in sh.fixed and sh.fixed["a"] < 0:
+        raise ConfigError(f"sharing.fixed.a: expected >= 0, got {sh.fixed['a']}")
+    if "omega" in sh.fixed and sh.fixed["omega"] <= 0:
+        raise ConfigError(f"sharing.fixed.omega: expected > 0 rad/s, got {sh.fixed['omega']}")
+    if sh.mode == "mirrored" and sh.phase == "fixed" and not sh.phase_offsets:
+        raise ConfigError("sharing.phase_offsets: required (leg -> rad) with sharing.phase=fixed")
+
+    _one_of("signal.regulator", cfg.signal.regulator, REGULATORS)
+    _positive("signal.beta_max", cfg.signal.beta_max)
+    _positive("signal.power", cfg.signal.power)
+
+    c = cfg.cost
+    for key in ("w_distance", "d_min"):
+        _positive(f"cost.{key}", getattr(c, key))
+    for key in ("w_jump", "jump_margin", "w_fall", "w_energy", "w_speed", "w_drift",
+                "failure_cost"):
+        _positive(f"cost.{key}", getattr(c, key), allow_zero=True)
+    _positive("cost.target_speed", c.target_speed, allow_zero=True)
+    if not 0.0 < c.fall_height < 1.0:
+        raise ConfigError(f"cost.fall_height: expected a fraction in (0, 1), got {c.fall_height}")
+    if not 0.0 < c.fall_tilt_deg <= 180.0:
+        raise ConfigError(f"cost.fall_tilt_deg: expected in (0, 180], got {c.fall_tilt_deg}")
+    if c.w_speed > 0 and c.target_speed is None:
+        raise ConfigError("cost.target_speed: required when cost.w_speed > 0")
+
+    s = cfg.sim
+    for key in ("timestep", "duration", "check_interval", "perturbation_scale"):
+        _positive(f"sim.{key}", getattr(s, key))
+    for d in s.extra_durations:
+        _positive("sim.extra_durations", d)
+    if s.threads < 1:
+        raise ConfigError(f"sim.threads: expected an integer >= 1, got {s.threads}")
+    if s.perturbations < 0:
+        raise ConfigError(f"sim.perturbations: expected an integer >= 0, got {s.perturbations}")
+    _one_of("sim.aggregate", s.aggregate, AGGREGATES)
+
+    o = cfg.optimizer
+    if o.popsize < 2:
+        raise ConfigError(f"optimizer.popsize: expected an integer >= 2, got {o.popsize}")
+    _positive("optimizer.sigma0", o.sigma0)
+    if not 0.0 <= o.x0 <= 1.0:
+        raise ConfigError(f"optimizer.x0: expected in [0, 1], got {o.x0}")
+    if o.max_generations < 1:
+        raise ConfigError(f"optimizer.max_generations: expected >= 1, got {o.max_generations}")
+    if o.max_evaluations is not None and o.max_evaluations < 1:
+        raise ConfigError(f"optimizer.max_evaluations: expected >= 1, got {o.max_evaluations}")
+    _positive("optimizer.max_wall_time", o.max_wall_time)
+    _positive("optimizer.tolfun", o.tolfun, allow_zero=True)
+    _positive("optimizer.tolx", o.tolx, allow_zero=True)
+    if o.restarts < 0:
+        raise ConfigError(f"optimizer.restarts: expected an integer >= 0, got {o.restarts}")
+    if not cfg.run.path:
+        raise ConfigError("run.path: expected a file path, got an empty string")
+    return cfg
+
+
+def to_typed(dict_cfg: Any) -> Config:
+    """Composed Hydra DictConfig (or plain mapping) -> checked, typed Config."""
+    from omegaconf import OmegaConf
+
+    schema = OmegaConf.structured(Config)
+    merged = OmegaConf.merge(schema, dict_cfg)
+    typed = OmegaConf.to_object(merged)
+    return check(typed)  # type: ignore[arg-type]
+
+
+def to_yaml(cfg: Config) -> str:
+    """The resolved config as YAML text (what the run log stores and other ranks receive)."""
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_yaml(OmegaConf.structured(cfg))
+
+
+def from_yaml(text: str) -> Config:
+    """Inverse of to_yaml."""
+    from omegaconf import OmegaConf
+
+    return to_typed(OmegaConf.create(text))

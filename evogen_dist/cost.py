@@ -1,0 +1,56 @@
+"""Episode summaries -> cost terms: Eq. 5 of the paper plus energy, speed and drift. Pure.
+
+    C = w_d / max(d, d_min) + w_j j + w_b b + w_e CoT + w_v |v - v*| + w_y |y|
+
+d: forward displacement of the root along +x (m) during the episode, floored at d_min so that
+   standing still or walking backwards costs w_d / d_min, large but finite.
+j: rise of the root above the standing height beyond `jump_margin` (m), the jump penalty.
+b: fall indicator, graded by time: 1 - t_fall / (2 T) if the creature fell at t_fall (so an
+   early fall costs up to twice a late one), 0 if it never fell.
+CoT: cost of transport W / (m g max(d, d_min)), W the actuators' absolute mechanical work (J).
+v: mean forward speed d / T (m/s); v* the configured target speed.
+y: sideways drift of the root (m).
+A diverged simulation gets only the `failure` term, `cost.failure_cost`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evogen_dist.config import CostConfig
+from evogen_dist.rollout import Episode
+
+TERM_NAMES = ("distance", "jump", "fall", "energy", "speed", "drift", "failure")
+GRAVITY = 9.81  # m/s^2
+
+
+def episode_terms(episode: Episode, *, duration: float, standing_height: float, mass: float,
+                  cost: CostConfig) -> NDArray:
+    """(K,) cost terms, in TERM_NAMES order, of one episode planned to last `duration` s."""
+    terms = np.zeros(len(TERM_NAMES))
+    if episode.diverged:
+        terms[TERM_NAMES.index("failure")] = cost.failure_cost
+        return terms
+    d = max(episode.distance, cost.d_min)
+    rise = max(0.0, episode.max_height - standing_height - cost.jump_margin)
+    fall = 1.0 - episode.fall_time / (2.0 * duration) if episode.fell else 0.0
+    speed_error = (abs(episode.distance / duration - cost.target_speed)
+                   if cost.target_speed is not None else 0.0)
+    terms[:] = (
+        cost.w_distance / d,
+        cost.w_jump * rise,
+        cost.w_fall * fall,
+        cost.w_energy * episode.work / (mass * GRAVITY * d),
+        cost.w_speed * speed_error,
+        cost.w_drift * abs(episode.drift),
+        0.0,
+    )
+    return terms
+
+
+def aggregate(terms: NDArray, how: str) -> NDArray:
+    """Episode terms (E, K) -> candidate terms (K,): the worst episode's, or the mean."""
+    if how == "worst":
+        return terms[int(np.argmax(terms.sum(axis=1)))]
+    return terms.mean(axis=0)

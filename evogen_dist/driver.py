@@ -1,0 +1,341 @@
+"""The evolution loop: ask -> evaluate on all ranks -> tell -> log, with stopping and resume.
+
+Master (rank 0):
+
+    es = CMA-ES(seed)                          # pycma, seeded; restarts reseed deterministically
+    while not stopped:
+        X = es.ask()                           # (P, D) genomes in [0, 1]
+        costs, terms = cluster.evaluate(X)     # every rank simulates its share
+        es.tell(X, costs); log.append(X, costs, terms, ...)
+
+Resume replays the logged generations through the same loop: CMA-ES is recreated from config
+and seed, each asked population is checked against the logged one, and the logged costs are
+told instead of simulating. Nothing but numbers is read from the file.
+
+Other ranks run `serve`: they build the same Evaluator from the config the master sends and
+evaluate their share of every population until told to stop.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from typing import Callable
+
+import cma
+import numpy as np
+from numpy.typing import NDArray
+
+from evogen_dist import __version__, config as config_module
+from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered
+from evogen_dist.config import Config, ConfigError
+from evogen_dist.creatures import build_creature
+from evogen_dist.evaluate import Evaluation, Evaluator
+from evogen_dist.runlog import Best, Generation, Run, RunHeader, RunWriter
+
+log = logging.getLogger("evogen_dist")
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 75  # EX_TEMPFAIL: stopped by a signal, resumable with resume=PATH
+
+_JOB, _EVALUATE, _END_JOB, _EXIT = "job", "evaluate", "end_job", "exit"
+
+
+class ResumeMismatch(ValueError):
+    """The logged populations are not what this machine's CMA-ES asks for on replay."""
+
+
+def pycma_seed(seed: int, restart: int) -> int:
+    """A positive pycma seed for (seed, restart); pycma reads 0 as 'seed from the clock'."""
+    return int(np.random.SeedSequence([seed % 2**32, restart]).generate_state(1)[0] % (2**31 - 2)) + 1
+
+
+def make_es(cfg: Config, n_genes: int, restart: int) -> cma.CMAEvolutionStrategy:
+    o = cfg.optimizer
+    options = {
+        "seed": pycma_seed(cfg.seed, restart), "popsize": o.popsize, "bounds": [0.0, 1.0],
+        "tolfun": o.tolfun, "tolx": o.tolx, "verb_log": 0, "verbose": -9, "verb_disp": 0,
+        "maxiter": math.inf, "maxfevals": math.inf,
+    }
+    return cma.CMAEvolutionStrategy(n_genes * [o.x0], o.sigma0, options)
+
+
+class StopRequest:
+    """SIGTERM, SIGUSR1 (SLURM's warning before a time limit) and SIGINT: finish the
+    generation in flight, flush, exit EXIT_INTERRUPTED. A second SIGINT stops at once."""
+
+    def __init__(self) -> None:
+        self.signal_name: str | None = None
+
+    def install(self) -> None:
+        for sig in (signal.SIGTERM, signal.SIGUSR1, signal.SIGINT):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum: int, frame) -> None:
+        if signum == signal.SIGINT and self.signal_name == "SIGINT":
+            raise KeyboardInterrupt
+        self.signal_name = signal.Signals(signum).name
+
+
+def ignore_stop_signals() -> None:
+    """Other ranks: the master decides when to stop; a forwarded SIGTERM must not kill them
+    before the master has flushed the log."""
+    for sig in (signal.SIGTERM, signal.SIGUSR1, signal.SIGINT):
+        signal.signal(sig, signal.SIG_IGN)
+
+
+@dataclass
+class Progress:
+    """Budget bookkeeping and the per-generation line."""
+
+    cfg: Config
+    started: float = field(default_factory=time.perf_counter)
+    elapsed_before: float = 0.0  # s spent in earlier sessions of a resumed run
+
+    def elapsed(self) -> float:
+        return self.elapsed_before + time.perf_counter() - self.started
+
+    def eta(self, generation: int, evaluations: int) -> float:
+        o = self.cfg.optimizer
+        fractions = [generation / o.max_generations]
+        if o.max_evaluations:
+            fractions.append(evaluations / o.max_evaluations)
+        if o.max_wall_time:
+            fractions.append(self.elapsed() / o.max_wall_time)
+        done = max(fractions)
+        return self.elapsed() * (1 - done) / done if done > 0 else math.inf
+
+    def line(self, generation: int, evaluations: int, ev: Evaluation, sigma: float,
+             best_cost: float, wall: float) -> str:
+        i_best = int(np.argmin(ev.costs))
+        return (f"gen {generation:4d}  evals {evaluations:6d}  best {best_cost:9.4f}  "
+                f"median {np.median(ev.costs):9.4f}  dist {ev.distance[i_best]:6.2f} m  "
+                f"sigma {sigma:.3f}  evals/s {len(ev.costs) / wall:6.1f}  "
+                f"elapsed {_clock(self.elapsed())}  eta {_clock(self.eta(generation, evaluations))}")
+
+
+def _clock(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "--:--"
+    minutes, secs = divmod(int(round(seconds)), 60)
+    return f"{minutes // 60}:{minutes % 60:02d}:{secs:02d}" if minutes >= 60 else f"{minutes}:{secs:02d}"
+
+
+def versions(cluster: Cluster) -> dict[str, str]:
+    import h5py
+    import mpi4py
+    import mujoco
+
+    return {"evogen-dist": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
+            "cma": cma.__version__.split()[0], "h5py": h5py.__version__,
+            "hdf5": h5py.version.hdf5_version, "mpi4py": mpi4py.__version__,
+            "mpi": cluster.library_version(), "python": sys.version.split()[0]}
+
+
+class Master:
+    """Rank 0's side of one run."""
+
+    def __init__(self, cfg: Config, cluster: Cluster, stop: StopRequest, command: str) -> None:
+        self.cfg, self.cluster, self.stop, self.command = cfg, cluster, stop, command
+        self.creature = build_creature(cfg.creature, timestep=cfg.sim.timestep)
+        self.evaluator = Evaluator(cfg, self.creature)
+        self.n_genes = self.evaluator.genome_map.size
+        self.n_terms = len(self.evaluator.term_names)
+
+    def header(self) -> RunHeader:
+        c, ev = self.creature, self.evaluator
+        return RunHeader(
+            config_yaml=config_module.to_yaml(self.cfg), model_xml=c.xml, assets=c.assets,
+            genome_names=ev.genome_map.names, term_names=ev.term_names,
+            popsize=self.cfg.optimizer.popsize, joint_names=c.joint_names,
+            actuator_joints=c.joint_names, init_qpos=c.init_qpos, init_qvel=c.init_qvel,
+            regulator=self.cfg.signal.regulator, timestep=self.cfg.sim.timestep,
+            duration=ev.n_steps * self.cfg.sim.timestep, n_ctrl_steps=ev.n_steps,
+            command=self.command, n_ranks=self.cluster.size, hosts=self.cluster.hosts,
+            versions=versions(self.cluster),
+            start_time=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+
+    def best_record(self, generation: int, index: int, genome: NDArray, cost: float,
+                    terms: NDArray) -> Best:
+        params = self.evaluator.joint_params(genome)
+        joint_params = np.column_stack([params, self.creature.center])
+        ctrl = self.evaluator.targets(genome, self.evaluator.n_steps)
+        return Best(generation=generation, index=index, genome=genome.copy(), cost=cost,
+                    terms=terms.copy(), joint_params=joint_params, ctrl=ctrl)
+
+    def evaluate(self, genomes: NDArray, generation: int) -> Gathered:
+        self.cluster.broadcast((_EVALUATE, generation, len(genomes)))
+        gathered = self.cluster.evaluate(self.evaluator.evaluate, genomes, generation,
+                                         len(genomes), self.n_genes, self.n_terms)
+        assert gathered is not None
+        return gathered
+
+    def run(self, writer: RunWriter, logged: Run | None) -> int:
+        cfg = self.cfg
+        o = cfg.optimizer
+        progress = Progress(cfg)
+        n_logged = logged.n_generations if logged is not None else 0
+        if logged is not None and n_logged:
+            progress.elapsed_before = float(logged.elapsed_s[-1])
+        self.best = logged.best if logged is not None else None
+        best_cost = self.best.cost if self.best is not None else math.inf
+        restart, es = 0, make_es(cfg, self.n_genes, 0)
+        generation, evaluations = 0, 0
+        reason = "max_generations"
+        while generation < o.max_generations:
+            if es.stop():
+                if restart >= o.restarts:
+                    reason = "cma: " + ", ".join(es.stop())
+                    break
+                restart += 1
+                es = make_es(cfg, self.n_genes, restart)
+                log.info("restart %d (seed %d)", restart, pycma_seed(cfg.seed, restart))
+            asked = es.ask()
+            candidates = np.array(asked)
+            if generation < n_logged:  # replay: the log is the checkpoint
+                record = logged.generation(generation)
+                if not np.array_equal(candidates, record.genomes):
+                    raise ResumeMismatch(
+                        f"resume: generation {generation} of {writer.path} differs from what "
+                        "CMA-ES asks for on replay (another numpy, BLAS or package version?); "
+                        "the run cannot be continued bitwise")
+                es.tell(asked, record.costs.tolist())
+                generation += 1
+                evaluations += len(candidates)
+                continue
+            started = time.perf_counter()
+            gathered = self.evaluate(candidates, generation)
+            ev = gathered.evaluation
+            es.tell(asked, ev.costs.tolist())
+            wall = time.perf_counter() - started
+            i_best = int(np.argmin(ev.costs))
+            improved = None
+            if ev.costs[i_best] < best_cost and not ev.diverged[i_best]:
+                best_cost = float(ev.costs[i_best])
+                improved = self.best = self.best_record(generation, i_best, candidates[i_best],
+                                                        best_cost, ev.terms[i_best])
+            writer.append(Generation(
+                genomes=candidates, costs=ev.costs, terms=ev.terms, diverged=ev.diverged,
+                fell=ev.fell, distance=ev.distance, eval_time_s=ev.eval_time_s,
+                rank=gathered.rank, mean=np.asarray(es.mean, dtype=np.float64),
+                sigma=float(es.sigma), wall_time_s=wall, elapsed_s=progress.elapsed()),
+                improved)
+            generation += 1
+            evaluations += len(candidates)
+            log.info(progress.line(generation, evaluations, ev, float(es.sigma), best_cost, wall))
+            if self.stop.signal_name:
+                writer.set_status("interrupted", f"{self.stop.signal_name} after generation "
+                                  f"{generation}; continue with resume={writer.path}")
+                log.warning("%s: stopped after generation %d; continue with: evogen-dist "
+                            "resume=%s", self.stop.signal_name, generation, writer.path)
+                return EXIT_INTERRUPTED
+            if o.max_evaluations and evaluations >= o.max_evaluations:
+                reason = "max_evaluations"
+                break
+            if o.max_wall_time and progress.elapsed() >= o.max_wall_time:
+                reason = "max_wall_time"
+                break
+        writer.set_status("finished", reason)
+        self.summary(writer, reason)
+        return EXIT_OK
+
+    def summary(self, writer: RunWriter, reason: str) -> None:
+        best = self.best
+        if best is None:
+            log.info("finished (%s); no candidate without divergence", reason)
+            return
+        terms = ", ".join(f"{n} {v:.4g}" for n, v in zip(self.evaluator.term_names, best.terms)
+                          if v)
+        log.info("finished (%s): best cost %.4f (%s) at generation %d", reason, best.cost,
+                 terms, best.generation + 1)
+        log.info("run file: %s", writer.path)
+        log.info("analyse:  evogen-analyze summary %s", writer.path)
+
+
+def run_master(cfg: Config, cluster: Cluster, command: str) -> int:
+    """Run one job on the master; the other ranks must be in `serve`. Returns an exit code."""
+    stop = StopRequest()
+    stop.install()
+    cluster.broadcast((_JOB, config_module.to_yaml(cfg)))
+    writer = None
+    try:
+        error = None
+        try:
+            master = Master(cfg, cluster, stop, command)
+        except Exception as exc:
+            error = exc
+        try:
+            cluster.check_all(None)  # workers report their own set-up errors
+        except EvaluationFailed:
+            if error is None:
+                raise
+        if error is not None:
+            raise error
+        logged = None
+        if cfg.resume:
+            writer, logged = RunWriter.resume(cfg.resume)
+        else:
+            writer = RunWriter.create(cfg.run.path, master.header(), overwrite=cfg.run.overwrite)
+        log.info("%s, %s sharing: %d genome entries, popsize %d, %d rank(s); logging to %s",
+                 cfg.creature.name, cfg.sharing.mode, master.n_genes, cfg.optimizer.popsize,
+                 cluster.size, writer.path)
+        return master.run(writer, logged)
+    except EvaluationFailed as exc:
+        log.error("evaluation failed on %s", exc)
+        if writer is not None:
+            writer.set_status("failed", str(exc))
+        return EXIT_FAILED
+    finally:
+        if writer is not None:
+            writer.close()
+        cluster.broadcast((_END_JOB,))
+
+
+def serve(cluster: Cluster) -> int:
+    """Other ranks: follow the master's messages until told to exit. Returns the exit code."""
+    ignore_stop_signals()
+    evaluator: Evaluator | None = None
+    while True:
+        message = cluster.broadcast()
+        kind = message[0]
+        if kind == _JOB:
+            error = None
+            try:
+                cfg = config_module.from_yaml(message[1])
+                evaluator = Evaluator(cfg, build_creature(cfg.creature,
+                                                          timestep=cfg.sim.timestep))
+            except Exception as exc:
+                error = f"set-up: {type(exc).__name__}: {exc}"
+            cluster.check_all(error)
+        elif kind == _EVALUATE:
+            _, generation, n_candidates = message
+            evaluate: Callable = evaluator.evaluate if evaluator else _not_ready
+            n_genes = evaluator.genome_map.size if evaluator else 0
+            cluster.evaluate(evaluate, None, generation, n_candidates, n_genes,
+                             len(evaluator.term_names) if evaluator else 0)
+        elif kind == _END_JOB:
+            if evaluator is not None:
+                evaluator.close()
+            evaluator = None
+        elif kind == _EXIT:
+            return int(message[1])
+
+
+def _not_ready(genomes: NDArray) -> Evaluation:
+    raise RuntimeError("no job set up on this rank")
+
+
+def shutdown(cluster: Cluster, code: int) -> None:
+    """Master: release the other ranks with the job's exit code."""
+    cluster.broadcast((_EXIT, code))
+
+
+__all__ = ["run_master", "serve", "shutdown", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
+           "EXIT_INTERRUPTED", "ConfigError", "ResumeMismatch"]

@@ -1,0 +1,195 @@
+"""Parameter sharing: the CMA-ES genome (D,) <-> per-joint signal parameters (J, 4).
+
+The genome lives in [0, 1]^D; entry d maps linearly onto its search interval, so one sigma0 is
+the same fraction of every parameter's range. Two modes (paper Sec. 2.3):
+
+- per_joint: every actuated joint has its own free parameters.
+- mirrored: the joints of one reference leg are learned; every other leg with the same number
+  of joints copies them with a per-leg phase offset (learned, or fixed in config). Where a
+  joint's axis is the mirror image of the reference joint's (left vs right abduction, say) the
+  copied signal changes sign. Joints outside legs keep their own parameters.
+
+A sign change is folded into the parameters, since all regulators are odd:
+-a N(b)[e^{b cos p} + C(b)] equals the same signal with lambda -> -lambda and p -> p + pi.
+Free kinds in {a, omega, theta, lambda} are searched; the others come from `sharing.fixed`;
+with `shared_omega` one frequency drives every joint, so the gait has one period.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evogen_dist.config import PARAM_KINDS, ConfigError, SharingConfig
+
+KIND_INDEX = {kind: i for i, kind in enumerate(PARAM_KINDS)}
+_FIXED = -1  # marks a parameter taken from sharing.fixed instead of the genome
+
+
+class LegLike(Protocol):
+    name: str
+    joints: tuple[int, ...]
+    side: int
+
+
+class BodyLike(Protocol):
+    """What sharing needs of a creature (evogen_dist.creatures.Creature has it)."""
+
+    joint_names: tuple[str, ...]
+    legs: tuple[LegLike, ...]
+    joint_axes: NDArray
+
+
+@dataclass(frozen=True)
+class GenomeMap:
+    """Maps genomes to joint parameters. D genome entries, J joints.
+
+    names: (D,) entry names such as `leg_fl_knee.lambda` or `phase.leg_hr`.
+    lower, upper: (D,) each entry's physical interval (rad, rad/s, or -).
+    source: (J, 4) genome entry of each joint parameter, or -1 for a fixed one.
+    fixed: (4,) values of the fixed kinds (a, omega, theta, lambda).
+    phase_source: (J,) genome entry of the joint's leg phase offset, or -1.
+    phase_fixed: (J,) fixed phase offset of the joint's leg, rad (0 where none).
+    flip: (J,) True where the copied signal changes sign (mirrored axis).
+    """
+
+    names: tuple[str, ...]
+    lower: NDArray
+    upper: NDArray
+    source: NDArray
+    fixed: NDArray
+    phase_source: NDArray
+    phase_fixed: NDArray
+    flip: NDArray
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    def to_physical(self, genomes: NDArray) -> NDArray:
+        """(..., D) genomes in [0, 1] (clipped) -> (..., D) values in their intervals."""
+        x = np.clip(np.asarray(genomes, dtype=np.float64), 0.0, 1.0)
+        return self.lower + x * (self.upper - self.lower)
+
+    def to_params(self, genomes: NDArray) -> NDArray:
+        """(..., D) genomes -> (..., J, 4) joint parameters a, omega, theta, lambda."""
+        genomes = np.asarray(genomes, dtype=np.float64)
+        if genomes.shape[-1:] != (self.size,):
+            raise ValueError(f"genomes: expected trailing dimension {self.size}, "
+                             f"got shape {genomes.shape}")
+        values = self.to_physical(genomes)
+        padded = np.concatenate([values, np.zeros(values.shape[:-1] + (1,))], axis=-1)
+        from_genome = self.source != _FIXED
+        params = np.where(from_genome, padded[..., self.source], self.fixed)
+        offset = np.where(self.phase_source != _FIXED, padded[..., self.phase_source],
+                          self.phase_fixed)
+        theta = params[..., KIND_INDEX["theta"]] + offset + np.where(self.flip, np.pi, 0.0)
+        lam = np.where(self.flip, -1.0, 1.0) * params[..., KIND_INDEX["lambda"]]
+        params[..., KIND_INDEX["theta"]] = theta
+        params[..., KIND_INDEX["lambda"]] = lam
+        return params
+
+
+def mirror_flips(axes: NDArray, legs: Sequence[LegLike], reference: LegLike) -> dict[int, bool]:
+    """Whether each joint of each leg turns the opposite way to its reference-leg joint.
+
+    Axes (J, 3) are world-frame joint axes. Reflecting through the sagittal (x-z) plane maps
+    an axial vector (x, y, z) to (-x, y, -z); legs on the same side compare axes directly.
+    """
+    flips: dict[int, bool] = {}
+    for leg in legs:
+        opposite = leg.side * reference.side < 0
+        for j_ref, j in zip(reference.joints, leg.joints):
+            ref_axis = axes[j_ref] * (np.array([-1.0, 1.0, -1.0]) if opposite else 1.0)
+            flips[j] = float(np.dot(ref_axis, axes[j])) < 0.0
+    return flips
+
+
+def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
+    """The genome layout for a creature and a sharing config (checked by config.check)."""
+    n_joints = len(body.joint_names)
+    names: list[str] = []
+    lower: list[float] = []
+    upper: list[float] = []
+
+    def add(name: str, kind: str) -> int:
+        lo, hi = sharing.bounds[kind]
+        names.append(name)
+        lower.append(lo)
+        upper.append(hi)
+        return len(names) - 1
+
+    free = [k for k in PARAM_KINDS if k in sharing.free]
+    shared_omega = sharing.shared_omega and "omega" in free
+    omega_entry = add("omega", "omega") if shared_omega else _FIXED
+
+    # owner[j]: the joint whose genome entries joint j reads (itself unless mirrored).
+    owner = list(range(n_joints))
+    phase_source = np.full(n_joints, _FIXED)
+    phase_fixed = np.zeros(n_joints)
+    flip = np.zeros(n_joints, dtype=bool)
+    if sharing.mode == "mirrored":
+        reference = _reference_leg(body, sharing)
+        copies = [leg for leg in body.legs if leg is not reference]
+        for leg in copies:
+            if len(leg.joints) != len(reference.joints):
+                raise ConfigError(
+                    f"sharing.mode=mirrored: leg {leg.name} has {len(leg.joints)} joints, the "
+                    f"reference leg {reference.name} has {len(reference.joints)}; "
+                    "use sharing=per_joint or list equal legs in creature.legs")
+            for j_ref, j in zip(reference.joints, leg.joints):
+                owner[j] = j_ref
+        for j, flipped in mirror_flips(body.joint_axes, copies, reference).items():
+            flip[j] = flipped
+        _assign_phases(sharing, reference, copies, phase_source, phase_fixed, add)
+
+    source = np.full((n_joints, 4), _FIXED)
+    entry_of: dict[tuple[int, str], int] = {}
+    for j in range(n_joints):
+        for kind in free:
+            if kind == "omega" and shared_omega:
+                source[j, KIND_INDEX[kind]] = omega_entry
+                continue
+            key = (owner[j], kind)
+            if key not in entry_of:
+                entry_of[key] = add(f"{body.joint_names[owner[j]]}.{kind}", kind)
+            source[j, KIND_INDEX[kind]] = entry_of[key]
+    fixed = np.array([sharing.fixed.get(k, 0.0) for k in PARAM_KINDS])
+    return GenomeMap(
+        names=tuple(names), lower=np.array(lower), upper=np.array(upper), source=source,
+        fixed=fixed, phase_source=phase_source, phase_fixed=phase_fixed, flip=flip)
+
+
+def _reference_leg(body: BodyLike, sharing: SharingConfig) -> LegLike:
+    if not body.legs:
+        raise ConfigError("sharing.mode=mirrored: the creature has no legs to mirror; "
+                          "list them in creature.legs or use sharing=per_joint")
+    if sharing.reference_leg is None:
+        return body.legs[0]
+    by_name = {leg.name: leg for leg in body.legs}
+    if sharing.reference_leg not in by_name:
+        raise ConfigError(f"sharing.reference_leg: expected one of {', '.join(by_name)}, "
+                          f"got {sharing.reference_leg!r}")
+    return by_name[sharing.reference_leg]
+
+
+def _assign_phases(sharing: SharingConfig, reference: LegLike, copies: Sequence[LegLike],
+                   phase_source: NDArray, phase_fixed: NDArray, add) -> None:
+    """Per-leg phase offsets of the copied legs: learned genome entries or fixed values."""
+    if sharing.phase == "fixed":
+        known = {leg.name for leg in copies} | {reference.name}
+        unknown = sorted(set(sharing.phase_offsets) - known)
+        if unknown:
+            raise ConfigError(f"sharing.phase_offsets: unknown leg {unknown[0]!r}, expected "
+                              f"one of {', '.join(sorted(known))}")
+        for leg in copies:
+            if leg.name not in sharing.phase_offsets:
+                raise ConfigError(f"sharing.phase_offsets.{leg.name}: required with "
+                                  "sharing.phase=fixed")
+            phase_fixed[list(leg.joints)] = sharing.phase_offsets[leg.name]
+        return
+    for leg in copies:
+        phase_source[list(leg.joints)] = add(f"phase.{leg.name}", "phase")

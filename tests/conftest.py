@@ -1,0 +1,44 @@
+"""Shared helpers: run the real `evogen-dist` (optionally under the mpich wheel's mpirun)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BIN = Path(sys.executable).parent
+# A budget small enough for tests: a few generations of short episodes.
+TINY = ["optimizer.popsize=6", "optimizer.max_generations=3", "sim.duration=0.5"]
+
+
+def command(args: list[str], ranks: int | None = None) -> list[str]:
+    """The evogen-dist command line, under `mpirun -n ranks` when ranks is given."""
+    prefix = [str(BIN / "mpirun"), "-n", str(ranks)] if ranks else []
+    return prefix + [str(BIN / "evogen-dist"), *args]
+
+
+def run_cli(args: list[str], ranks: int | None = None, timeout: float = 300,
+            cwd: Path | None = None, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(command(args, ranks), capture_output=True, text=True, timeout=timeout,
+                          cwd=cwd, env={**os.environ, **(env or {})})
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    """A scratch cwd, so Hydra's outputs/ land in tmp."""
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def compose_config(*overrides: str):
+    """The typed Config that `evogen-dist OVERRIDES` would run with (conf/ defaults)."""
+    from hydra import compose, initialize_config_module
+
+    from evogen_dist.config import register_configs, to_typed
+
+    register_configs()
+    with initialize_config_module("evogen_dist.conf", version_base="1.3"):
+        return to_typed(compose("config", overrides=list(overrides)))

@@ -1,0 +1,133 @@
+"""Genome <-> joint parameters: names, bounds, round trips, mirrored legs."""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from evogen_dist import signals
+from evogen_dist.config import ConfigError, SharingConfig, SignalConfig, check, Config
+from evogen_dist.sharing import KIND_INDEX, build_genome_map
+
+
+@dataclass(frozen=True)
+class Leg:
+    name: str
+    joints: tuple[int, ...]
+    side: int
+
+
+@dataclass(frozen=True)
+class Body:
+    """A quadruped's joint layout: abduction (x axis), hip pitch and knee (y axes)."""
+
+    joint_names: tuple[str, ...]
+    legs: tuple[Leg, ...]
+    joint_axes: np.ndarray
+
+
+def quadruped_layout() -> Body:
+    names, legs, axes = [], [], []
+    for i, (leg, side) in enumerate([("leg_fl", 1), ("leg_fr", -1), ("leg_hl", 1), ("leg_hr", -1)]):
+        names += [f"{leg}_abduct", f"{leg}_hip", f"{leg}_knee"]
+        axes += [[1.0, 0, 0], [0, 1.0, 0], [0, 1.0, 0]]
+        legs.append(Leg(leg, (3 * i, 3 * i + 1, 3 * i + 2), side))
+    return Body(tuple(names), tuple(legs), np.array(axes))
+
+
+BODY = quadruped_layout()
+
+
+def genomes_for(size):
+    return arrays(np.float64, size, elements=st.floats(0.0, 1.0))
+
+
+def test_per_joint_layout_and_names():
+    gm = build_genome_map(BODY, SharingConfig(mode="per_joint"))
+    assert gm.size == 1 + 12 * 3  # one shared omega, then a, theta, lambda per joint
+    assert gm.names[0] == "omega"
+    assert "leg_fl_knee.lambda" in gm.names and "leg_hr_abduct.a" in gm.names
+    assert len(set(gm.names)) == gm.size
+    lo, hi = gm.to_params(np.zeros(gm.size)), gm.to_params(np.ones(gm.size))
+    assert np.all(lo[:, KIND_INDEX["a"]] == 0.0) and np.all(hi[:, KIND_INDEX["a"]] == 0.6)
+    assert np.all(lo[:, KIND_INDEX["omega"]] == pytest.approx(math.pi))
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.data())
+def test_per_joint_round_trip(data):
+    gm = build_genome_map(BODY, SharingConfig(mode="per_joint", shared_omega=False))
+    genome = data.draw(genomes_for(gm.size))
+    params = gm.to_params(genome)
+    assert params.shape == (12, 4)
+    recovered = np.empty(gm.size)
+    for j in range(12):
+        for kind, k in KIND_INDEX.items():
+            d = gm.source[j, k]
+            recovered[d] = params[j, k]
+    np.testing.assert_allclose(gm.lower + genome * (gm.upper - gm.lower), recovered)
+
+
+def test_fixed_parameters_come_from_config():
+    sharing = SharingConfig(free=["a", "lambda"], fixed={"omega": 6.0, "theta": 0.25})
+    gm = build_genome_map(BODY, sharing)
+    assert gm.size == 12 * 2
+    params = gm.to_params(np.full(gm.size, 0.3))
+    assert np.all(params[:, KIND_INDEX["omega"]] == 6.0)
+    assert np.all(params[:, KIND_INDEX["theta"]] == 0.25)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.data())
+def test_mirrored_legs_equal_up_to_their_offsets(data):
+    gm = build_genome_map(BODY, SharingConfig(mode="mirrored"))
+    assert gm.size == 1 + 3 * 3 + 3  # omega, fl's 3 joints x (a, theta, lambda), 3 phases
+    assert [n for n in gm.names if n.startswith("phase.")] == ["phase.leg_fr", "phase.leg_hl",
+                                                               "phase.leg_hr"]
+    genome = data.draw(genomes_for(gm.size))
+    params = gm.to_params(genome)
+    t = np.linspace(0, 2, 200)
+    f = signals.evaluate(params, t, SignalConfig())
+    omega = params[0, KIND_INDEX["omega"]]
+    for leg in BODY.legs[1:]:
+        offset = gm.to_physical(genome)[gm.names.index(f"phase.{leg.name}")]
+        shifted = signals.evaluate(params[:3], t + offset / omega, SignalConfig())
+        for i, (j_ref, j) in enumerate(zip(BODY.legs[0].joints, leg.joints)):
+            flip = -1.0 if (i == 0 and leg.side < 0) else 1.0  # only the abduction mirrors
+            np.testing.assert_allclose(f[:, j], flip * shifted[:, i], atol=1e-9)
+
+
+def test_fixed_phase_offsets():
+    sharing = SharingConfig(mode="mirrored", phase="fixed",
+                            phase_offsets={"leg_fr": math.pi, "leg_hl": math.pi, "leg_hr": 0.0})
+    gm = build_genome_map(BODY, sharing)
+    assert not any(n.startswith("phase.") for n in gm.names)
+    params = gm.to_params(np.full(gm.size, 0.5))
+    theta = params[:, KIND_INDEX["theta"]]
+    assert theta[4] - theta[1] == pytest.approx(math.pi)  # fr hip vs fl hip
+    assert theta[10] == pytest.approx(theta[1])  # hr hip in phase with fl hip
+
+
+def test_batches_equal_single_genomes():
+    gm = build_genome_map(BODY, SharingConfig(mode="mirrored"))
+    batch = np.random.default_rng(0).random((5, gm.size))
+    np.testing.assert_array_equal(gm.to_params(batch)[3], gm.to_params(batch[3]))
+
+
+def test_bad_sharing_is_refused():
+    with pytest.raises(ConfigError, match="sharing.fixed.omega: omega is also in sharing.free"):
+        check(Config(sharing=SharingConfig(fixed={"omega": 3.0})))
+    with pytest.raises(ConfigError, match="sharing.fixed.theta: required"):
+        check(Config(sharing=SharingConfig(free=["a", "omega", "lambda"])))
+    with pytest.raises(ConfigError, match="sharing.reference_leg: expected one of"):
+        build_genome_map(BODY, SharingConfig(mode="mirrored", reference_leg="leg_x"))
+    with pytest.raises(ConfigError, match="sharing.phase_offsets.leg_hr: required"):
+        build_genome_map(BODY, SharingConfig(mode="mirrored", phase="fixed",
+                                             phase_offsets={"leg_fr": 1.0, "leg_hl": 1.0}))
+    with pytest.raises(ConfigError, match="sharing.bounds.lambda: expected inside"):
+        check(Config(sharing=SharingConfig(bounds={**SharingConfig().bounds,
+                                                   "lambda": [-1.0, 0.5]})))
