@@ -79,11 +79,11 @@ def validate(argv: list[str]) -> None:
 
     from evogen_dist.config import register_configs, to_typed
 
-    overrides = _validation_overrides(argv)
-    if overrides is None:
-        return
-    register_configs()
     try:
+        overrides = _validation_overrides(argv)
+        if overrides is None:
+            return
+        register_configs()
         with initialize_config_module("evogen_dist.conf", version_base="1.3"):
             to_typed(compose("config", overrides=overrides))
     except (HydraException, OmegaConfBaseException) as exc:

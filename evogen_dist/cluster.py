@@ -79,7 +79,8 @@ class Cluster:
                  generation: int, n_candidates: int, n_genes: int, n_terms: int
                  ) -> Gathered | None:
         """Collective: scatter (P, D) genomes from the master, evaluate each share with
-        `evaluate`, gather the results. Returns Gathered on the master, None elsewhere."""
+        `evaluate`, gather the results. Returns Gathered on the master, None elsewhere.
+        `generation` (1-based) only labels error messages."""
         counts = split_counts(n_candidates, self.size)
         offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
         local = np.empty((counts[self.rank], n_genes))

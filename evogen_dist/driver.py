@@ -172,7 +172,7 @@ class Master:
 
     def evaluate(self, genomes: NDArray, generation: int) -> Gathered:
         self.cluster.broadcast((_EVALUATE, generation, len(genomes)))
-        gathered = self.cluster.evaluate(self.evaluator.evaluate, genomes, generation,
+        gathered = self.cluster.evaluate(self.evaluator.evaluate, genomes, generation + 1,
                                          len(genomes), self.n_genes, self.n_terms)
         assert gathered is not None
         return gathered
@@ -318,7 +318,7 @@ def serve(cluster: Cluster) -> int:
             _, generation, n_candidates = message
             evaluate: Callable = evaluator.evaluate if evaluator else _not_ready
             n_genes = evaluator.genome_map.size if evaluator else 0
-            cluster.evaluate(evaluate, None, generation, n_candidates, n_genes,
+            cluster.evaluate(evaluate, None, generation + 1, n_candidates, n_genes,
                              len(evaluator.term_names) if evaluator else 0)
         elif kind == _END_JOB:
             if evaluator is not None:

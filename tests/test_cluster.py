@@ -1,0 +1,177 @@
+"""The MPI cluster end to end: real `mpirun` jobs of the installed `evogen-dist`."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from conftest import BIN, TINY, command, run_cli
+from evogen_dist.runlog import open_run
+
+
+def costs_and_genomes(path):
+    with open_run(path) as run:
+        assert run.status == "finished"
+        return run.genomes.copy(), run.costs.copy(), run.terms.copy()
+
+
+def test_same_run_on_one_two_and_three_ranks(workdir):
+    results = {}
+    for ranks in (None, 2, 3):
+        path = workdir / f"n{ranks or 1}.h5"
+        proc = run_cli([*TINY, "seed=0", f"run.path={path}"], ranks=ranks)
+        assert proc.returncode == 0, proc.stderr
+        results[ranks] = costs_and_genomes(path)
+    genomes, costs, terms = results[None]
+    assert genomes.shape == (3, 6, 37) and costs.shape == (3, 6)
+    assert np.all(np.isfinite(costs))
+    for ranks in (2, 3):
+        np.testing.assert_array_equal(results[ranks][0], genomes)
+        np.testing.assert_array_equal(results[ranks][1], costs)
+        np.testing.assert_array_equal(results[ranks][2], terms)
+    with open_run(workdir / "n3.h5") as run:
+        assert sorted(set(run.rank.ravel().tolist())) == [0, 1, 2]
+
+
+def test_seeds_differ_and_seed_zero_is_deterministic(workdir):
+    runs = []
+    for name, seed in (("a", 0), ("b", 0), ("c", 1)):
+        path = workdir / f"{name}.h5"
+        assert run_cli([*TINY, "optimizer.max_generations=1", f"seed={seed}",
+                        f"run.path={path}"]).returncode == 0
+        runs.append(costs_and_genomes(path)[0])
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])
+
+
+def test_threads_per_rank_give_the_same_run(workdir):
+    paths = [workdir / "t1.h5", workdir / "t2.h5"]
+    for threads, path in zip((1, 2), paths):
+        proc = run_cli([*TINY, f"sim.threads={threads}", f"run.path={path}"], ranks=2)
+        assert proc.returncode == 0, proc.stderr
+    np.testing.assert_array_equal(costs_and_genomes(paths[0])[1], costs_and_genomes(paths[1])[1])
+
+
+def test_progress_lines_and_summary(workdir):
+    path = workdir / "p.h5"
+    proc = run_cli([*TINY, f"run.path={path}"], ranks=2)
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    for word in ("gen    1", "evals", "best", "median", "dist", "sigma", "evals/s", "elapsed",
+                 "eta", f"evogen-analyze summary {path}", "best cost"):
+        assert word in out, out
+    assert out.count("gen ") >= 3
+    assert proc.stderr.strip() == ""  # nothing stray from the other ranks
+
+
+FAULT = textwrap.dedent("""
+    import sys
+    from evogen_dist import rollout
+    from evogen_dist.cluster import Cluster
+    real = rollout.Simulator.run
+    failing_rank = int(sys.argv.pop(1))
+    calls = []
+    def failing(self, *args, **kwargs):
+        calls.append(1)
+        if Cluster().rank == failing_rank and len(calls) == 5:  # the 2nd generation, 2nd candidate
+            raise FloatingPointError("injected by the test")
+        return real(self, *args, **kwargs)
+    rollout.Simulator.run = failing
+    from evogen_dist.cli import main
+    main()
+""")
+
+
+@pytest.mark.parametrize("failing_rank", [0, 1])
+def test_exception_on_a_rank_ends_the_job_with_a_message(workdir, failing_rank):
+    script = workdir / "fault.py"
+    script.write_text(FAULT)
+    path = workdir / "f.h5"
+    started = time.monotonic()
+    proc = subprocess.run(
+        [str(BIN / "mpirun"), "-n", "2", sys.executable, str(script), str(failing_rank),
+         *TINY, "optimizer.max_generations=5", f"run.path={path}"],
+        capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1, proc.stderr
+    assert time.monotonic() - started < 60
+    assert f"rank {failing_rank}: generation 2, candidate {4 if failing_rank else 1}:" in proc.stdout + proc.stderr
+    assert "FloatingPointError: injected by the test" in proc.stdout + proc.stderr
+    with open_run(path) as run:
+        assert run.status == "failed" and run.n_generations == 1
+
+
+def test_kill_minus_nine_of_a_rank_ends_the_job(workdir):
+    path = workdir / "k.h5"
+    proc = subprocess.Popen(command(["optimizer.popsize=6", "optimizer.max_generations=200",
+                                     "sim.duration=0.5", f"run.path={path}"], ranks=2),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if path.exists():
+                with open_run(path) as run:
+                    if run.n_generations >= 1:
+                        break
+            time.sleep(0.2)
+        worker = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True)
+        pids = [int(p) for p in worker.stdout.split()]
+        # The launcher's children are the ranks (hydra_pmi_proxy then python); kill rank 1.
+        ranks = subprocess.run(["pgrep", "-f", "evogen-dist"], capture_output=True, text=True)
+        candidates = [int(p) for p in ranks.stdout.split() if int(p) not in (proc.pid, *pids)]
+        assert candidates, "no rank processes found"
+        os.kill(max(candidates), signal.SIGKILL)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode != 0
+
+
+@pytest.mark.parametrize("override, key", [
+    ("creature=dragon", "creature"),
+    ("sharing=diagonal", "sharing"),
+    ("optimizer.popsize=1", "optimizer.popsize"),
+    ("optimizer.popsize=many", "optimizer.popsize"),
+    ("sim.duration=-1", "sim.duration"),
+    ("cost.w_fall=-3", "cost.w_fall"),
+    ("optimizer.popsiz=8", "popsiz"),
+    ("run.path=/proc/forbidden/run.h5", "/proc/forbidden/run.h5"),
+    ("creature=mjcf", "creature.path"),
+    ("creature=mjcf creature.path=/nonexistent.xml", "/nonexistent.xml"),
+])
+@pytest.mark.parametrize("ranks", [None, 2])
+def test_bad_input_is_one_line_exit_two_and_no_rank_left(workdir, override, key, ranks):
+    proc = run_cli([*override.split(), "optimizer.max_generations=1"], ranks=ranks, timeout=60)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("evogen-dist: error: ") and key in lines[0], lines[0]
+    assert "Traceback" not in proc.stdout + proc.stderr
+
+
+def test_existing_run_file_is_never_overwritten(workdir):
+    path = workdir / "keep.h5"
+    path.write_bytes(b"precious")
+    proc = run_cli([*TINY, f"run.path={path}"])
+    assert proc.returncode == 2 and "keep.h5" in proc.stderr
+    assert path.read_bytes() == b"precious"
+
+
+def test_hydra_help_cfg_and_multirun(workdir):
+    help_ = run_cli(["--help"], timeout=60)
+    assert help_.returncode == 0 and "creature: biped_ball, hexapod, mjcf, quadruped" in help_.stdout
+    cfg = run_cli(["--cfg", "job", "creature=hexapod", "optimizer.popsize=8"], ranks=2,
+                  timeout=60)
+    assert cfg.returncode == 0, cfg.stderr
+    assert "name: hexapod" in cfg.stdout and "popsize: 8" in cfg.stdout
+    multi = run_cli(["-m", *TINY, "optimizer.max_generations=1", "seed=0,1",
+                     f"run.path={workdir}/multi-${{seed}}.h5"], ranks=2)
+    assert multi.returncode == 0, multi.stderr
+    assert (workdir / "multi-0.h5").exists() and (workdir / "multi-1.h5").exists()

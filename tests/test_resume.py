@@ -1,0 +1,117 @@
+"""Interrupt real `mpirun -n 2` runs (kill -9 of every rank, SIGTERM), resume, compare bitwise."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from conftest import command, run_cli
+from evogen_dist.runlog import open_run
+
+BUDGET = ["optimizer.popsize=6", "optimizer.max_generations=8", "sim.duration=0.5", "seed=4"]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    path = tmp_path_factory.mktemp("reference") / "ref.h5"
+    proc = run_cli([*BUDGET, f"run.path={path}"], ranks=2)
+    assert proc.returncode == 0, proc.stderr
+    with open_run(path) as run:
+        return run.genomes.copy(), run.costs.copy(), run.terms.copy(), run.best.genome.copy()
+
+
+def start(path, extra=()):
+    return subprocess.Popen(command([*BUDGET, f"run.path={path}", *extra], ranks=2),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def wait_for_generations(path, n, proc, timeout=120):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists():
+            try:
+                with open_run(path) as run:
+                    if run.n_generations >= n:
+                        return
+            except ValueError:
+                pass  # not yet created completely
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    raise AssertionError(f"{path} did not reach {n} generations")
+
+
+def assert_same_as(reference, path):
+    with open_run(path) as run:
+        assert run.status == "finished"
+        np.testing.assert_array_equal(run.genomes, reference[0])
+        np.testing.assert_array_equal(run.costs, reference[1])
+        np.testing.assert_array_equal(run.terms, reference[2])
+        np.testing.assert_array_equal(run.best.genome, reference[3])
+
+
+@pytest.mark.parametrize("after_generations", [0, 1, 5])
+def test_kill_minus_nine_of_every_rank_then_resume_is_bitwise_identical(
+        tmp_path, uninterrupted, after_generations):
+    path = tmp_path / "run.h5"
+    proc = start(path)
+    if after_generations:
+        wait_for_generations(path, after_generations, proc)
+    else:
+        time.sleep(1.5)  # somewhere during start-up or the first generation
+    os.killpg(proc.pid, signal.SIGKILL)  # launcher and every rank at once
+    proc.wait(timeout=30)
+    if not path.exists():  # killed before the file was created: start again
+        proc = run_cli([*BUDGET, f"run.path={path}"], ranks=2)
+    else:
+        proc = run_cli([f"resume={path}"], ranks=2)
+    assert proc.returncode == 0, proc.stderr
+    assert_same_as(uninterrupted, path)
+
+
+def test_sigterm_stops_cleanly_with_code_75_and_resumes(tmp_path, uninterrupted):
+    path = tmp_path / "run.h5"
+    proc = start(path)
+    wait_for_generations(path, 2, proc)
+    os.kill(proc.pid, signal.SIGTERM)  # to mpirun, which forwards it to the ranks
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 75, err
+    assert f"resume={path}" in out + err
+    with open_run(path) as run:
+        assert run.status == "interrupted" and run.n_generations < 8
+    proc = run_cli([f"resume={path}"], ranks=3)  # another number of ranks is fine
+    assert proc.returncode == 0, proc.stderr
+    assert_same_as(uninterrupted, path)
+
+
+def test_resume_refuses_a_changed_problem(tmp_path, uninterrupted):
+    path = tmp_path / "run.h5"
+    proc = start(path)
+    wait_for_generations(path, 1, proc)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    for override in ("creature=hexapod", "sharing=mirrored", "seed=5"):
+        refused = run_cli([f"resume={path}", override], timeout=60)
+        assert refused.returncode == 2
+        assert "differs from the logged run" in refused.stderr and len(
+            refused.stderr.strip().splitlines()) == 1
+    more = run_cli([f"resume={path}", "optimizer.max_generations=9"], ranks=2)
+    assert more.returncode == 0, more.stderr
+    with open_run(path) as run:
+        assert run.n_generations == 9
+        np.testing.assert_array_equal(run.costs[:8], uninterrupted[1])
+
+
+def test_resume_of_garbage_or_missing_file_is_one_line(tmp_path):
+    garbage = tmp_path / "garbage.h5"
+    garbage.write_bytes(b"not hdf5 at all" * 100)
+    for path in (garbage, tmp_path / "missing.h5"):
+        proc = run_cli([f"resume={path}"], timeout=60)
+        assert proc.returncode == 2
+        assert len(proc.stderr.strip().splitlines()) == 1 and str(path) in proc.stderr
+    assert garbage.read_bytes() == b"not hdf5 at all" * 100
