@@ -129,7 +129,7 @@ def resumed_config(cfg, overrides: list[str]):
     return stored
 
 
-def _master(cluster) -> int:
+def _master(cluster, stop) -> int:
     import hydra
     from hydra.core.hydra_config import HydraConfig
 
@@ -152,7 +152,7 @@ def _master(cluster) -> int:
             overrides = list(HydraConfig.get().overrides.task)
             if cfg.resume:
                 cfg = resumed_config(cfg, overrides)
-            codes.append(driver.run_master(cfg, cluster, " ".join([PROG] + sys.argv[1:])))
+            codes.append(driver.run_master(cfg, cluster, " ".join([PROG] + sys.argv[1:]), stop))
         except (ConfigError, RunLogError, driver.ResumeMismatch) as exc:
             fail(str(exc))
             codes.append(driver.EXIT_BAD_INPUT)
@@ -162,6 +162,9 @@ def _master(cluster) -> int:
 
 
 def main() -> None:
+    from evogen_dist.stopping import StopRequest
+
+    stop = StopRequest().install()
     from evogen_dist import driver
     from evogen_dist.cluster import Cluster
 
@@ -170,9 +173,12 @@ def main() -> None:
         sys.exit(driver.serve(cluster))
     code = driver.EXIT_FAILED
     try:
-        code = _master(cluster)
+        code = _master(cluster, stop)
     except SystemExit as exc:  # Hydra exits for --help and its own errors
         code = exc.code if isinstance(exc.code, int) else driver.EXIT_FAILED
+    except KeyboardInterrupt:  # Ctrl-C twice: the run file holds every finished generation
+        print(f"{PROG}: stopped at once (second Ctrl-C)", file=sys.stderr)
+        cluster.abort(130)
     finally:
         driver.shutdown(cluster, code)
     sys.exit(code)

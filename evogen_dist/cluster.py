@@ -80,7 +80,7 @@ class Cluster:
                  ) -> Gathered | None:
         """Collective: scatter (P, D) genomes from the master, evaluate each share with
         `evaluate`, gather the results. Returns Gathered on the master, None elsewhere.
-        `generation` (1-based) only labels error messages."""
+        `generation` (0-based, as in the run file) only labels error messages."""
         counts = split_counts(n_candidates, self.size)
         offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
         local = np.empty((counts[self.rank], n_genes))

@@ -103,6 +103,7 @@ class CostConfig:
     target_speed: Optional[float] = None  # m/s; with w_speed, cost w_speed |v - v*|
     w_speed: float = 0.0  # s/m
     w_drift: float = 0.0  # 1/m: per metre of sideways drift
+    w_heading: float = 0.0  # 1/rad: per radian of heading change (turning)
     failure_cost: float = 1000.0  # a diverged simulation's cost (finite, never NaN)
 
 
@@ -242,7 +243,7 @@ def check(cfg: Config) -> Config:
     for key in ("w_distance", "d_min"):
         _positive(f"cost.{key}", getattr(c, key))
     for key in ("w_jump", "jump_margin", "w_fall", "w_energy", "w_speed", "w_drift",
-                "failure_cost"):
+                "w_heading", "failure_cost"):
         _positive(f"cost.{key}", getattr(c, key), allow_zero=True)
     _positive("cost.target_speed", c.target_speed, allow_zero=True)
     if not 0.0 < c.fall_height < 1.0:

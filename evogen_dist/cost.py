@@ -1,6 +1,6 @@
 """Episode summaries -> cost terms: Eq. 5 of the paper plus energy, speed and drift. Pure.
 
-    C = w_d / max(d, d_min) + w_j j + w_b b + w_e CoT + w_v |v - v*| + w_y |y|
+    C = w_d / max(d, d_min) + w_j j + w_b b + w_e CoT + w_v |v - v*| + w_y |y| + w_psi |psi|
 
 d: forward displacement of the root along +x (m) during the episode, floored at d_min so that
    standing still or walking backwards costs w_d / d_min, large but finite.
@@ -10,6 +10,7 @@ b: fall indicator, graded by time: 1 - t_fall / (2 T) if the creature fell at t_
 CoT: cost of transport W / (m g max(d, d_min)), W the actuators' absolute mechanical work (J).
 v: mean forward speed d / T (m/s); v* the configured target speed.
 y: sideways drift of the root (m).
+psi: change of heading, the root's yaw (rad, wrapped to [-pi, pi]).
 A diverged simulation gets only the `failure` term, `cost.failure_cost`.
 """
 
@@ -21,7 +22,7 @@ from numpy.typing import NDArray
 from evogen_dist.config import CostConfig
 from evogen_dist.rollout import Episode
 
-TERM_NAMES = ("distance", "jump", "fall", "energy", "speed", "drift", "failure")
+TERM_NAMES = ("distance", "jump", "fall", "energy", "speed", "drift", "heading", "failure")
 GRAVITY = 9.81  # m/s^2
 
 
@@ -44,6 +45,7 @@ def episode_terms(episode: Episode, *, duration: float, standing_height: float, 
         cost.w_energy * episode.work / (mass * GRAVITY * d),
         cost.w_speed * speed_error,
         cost.w_drift * abs(episode.drift),
+        cost.w_heading * abs(np.angle(np.exp(1j * episode.heading))),
         0.0,
     )
     return terms

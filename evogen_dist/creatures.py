@@ -491,7 +491,7 @@ def _joint_range(model: mujoco.MjModel, joint: int) -> tuple[float, float]:
     return -math.pi, math.pi
 
 
-def _creature_geoms(model: mujoco.MjModel, root: int) -> NDArray[np.int_]:
+def creature_geoms(model: mujoco.MjModel, root: int) -> NDArray[np.int_]:
     """Ids of the geoms on the bodies of root's subtree."""
     return np.flatnonzero(model.body_rootid[model.geom_bodyid] == root)
 
@@ -512,7 +512,7 @@ def _standing_qpos(model: mujoco.MjModel, draft: _Draft) -> NDArray[np.float64]:
               if model.geom_bodyid[g] == 0 and model.geom_type[g] == _PLANE]
     gaps = {int(g): min(mujoco.mj_geomDistance(model, data, int(g), f, 1e3, None)
                         for f in floors)
-            for g in _creature_geoms(model, root)
+            for g in creature_geoms(model, root)
             if any(model.geom_contype[g] & model.geom_conaffinity[f]
                    or model.geom_contype[f] & model.geom_conaffinity[g] for f in floors)}
     if not gaps:
@@ -583,7 +583,7 @@ def _add_scenery(spec: mujoco.MjSpec, root: mujoco.MjsBody, model: mujoco.MjMode
     data.qpos[:] = qpos
     mujoco.mj_forward(model, data)
     rid = model.body(root.name).id
-    low, high = _world_aabb(model, data, _creature_geoms(model, rid))
+    low, high = world_aabb(model, data, creature_geoms(model, rid))
     target = (low + high) / 2
     view = np.array([-0.55, 1.0, -0.38])  # from the front right, slightly above
     view /= np.linalg.norm(view)
@@ -599,9 +599,9 @@ def _add_scenery(spec: mujoco.MjSpec, root: mujoco.MjsBody, model: mujoco.MjMode
                     fovy=45.0)
 
 
-def _world_aabb(model: mujoco.MjModel, data: mujoco.MjData,
+def world_aabb(model: mujoco.MjModel, data: mujoco.MjData,
                 geoms: NDArray[np.int_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(3,) lower and upper corners of the world box around `geoms`, m."""
+    """(3,) lower and upper corners of the world box around `geoms`, m (after mj_forward)."""
     rot = data.geom_xmat[geoms].reshape(-1, 3, 3)
     center = data.geom_xpos[geoms] + np.einsum("gij,gj->gi", rot, model.geom_aabb[geoms, :3])
     half = np.einsum("gij,gj->gi", np.abs(rot), model.geom_aabb[geoms, 3:])
@@ -617,7 +617,7 @@ def _describe(xml: str, draft: _Draft, tau_ref: float) -> Creature:
     root = model.body(draft.root.name).id
     root_joint = _free_joint(model, root)
     joints = np.array([model.joint(j).id for j in draft.joints])
-    low, high = _world_aabb(model, data, _creature_geoms(model, root))
+    low, high = world_aabb(model, data, creature_geoms(model, root))
     body_length = float(high[0] - low[0])
 
     index = {name: i for i, name in enumerate(draft.joints)}

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import logging
 import math
-import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -37,6 +36,7 @@ from evogen_dist.config import Config, ConfigError
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluation, Evaluator
 from evogen_dist.runlog import Best, Generation, Run, RunHeader, RunWriter
+from evogen_dist.stopping import StopRequest, ignore_stop_signals
 
 log = logging.getLogger("evogen_dist")
 
@@ -67,30 +67,6 @@ def make_es(cfg: Config, n_genes: int, restart: int) -> cma.CMAEvolutionStrategy
     return cma.CMAEvolutionStrategy(n_genes * [o.x0], o.sigma0, options)
 
 
-class StopRequest:
-    """SIGTERM, SIGUSR1 (SLURM's warning before a time limit) and SIGINT: finish the
-    generation in flight, flush, exit EXIT_INTERRUPTED. A second SIGINT stops at once."""
-
-    def __init__(self) -> None:
-        self.signal_name: str | None = None
-
-    def install(self) -> None:
-        for sig in (signal.SIGTERM, signal.SIGUSR1, signal.SIGINT):
-            signal.signal(sig, self._handle)
-
-    def _handle(self, signum: int, frame) -> None:
-        if signum == signal.SIGINT and self.signal_name == "SIGINT":
-            raise KeyboardInterrupt
-        self.signal_name = signal.Signals(signum).name
-
-
-def ignore_stop_signals() -> None:
-    """Other ranks: the master decides when to stop; a forwarded SIGTERM must not kill them
-    before the master has flushed the log."""
-    for sig in (signal.SIGTERM, signal.SIGUSR1, signal.SIGINT):
-        signal.signal(sig, signal.SIG_IGN)
-
-
 @dataclass
 class Progress:
     """Budget bookkeeping and the per-generation line."""
@@ -102,9 +78,9 @@ class Progress:
     def elapsed(self) -> float:
         return self.elapsed_before + time.perf_counter() - self.started
 
-    def eta(self, generation: int, evaluations: int) -> float:
+    def eta(self, generations_done: int, evaluations: int) -> float:
         o = self.cfg.optimizer
-        fractions = [generation / o.max_generations]
+        fractions = [generations_done / o.max_generations]
         if o.max_evaluations:
             fractions.append(evaluations / o.max_evaluations)
         if o.max_wall_time:
@@ -114,11 +90,13 @@ class Progress:
 
     def line(self, generation: int, evaluations: int, ev: Evaluation, sigma: float,
              best_cost: float, wall: float) -> str:
+        """Progress after generation `generation` (0-based, as in the run file)."""
         i_best = int(np.argmin(ev.costs))
         return (f"gen {generation:4d}  evals {evaluations:6d}  best {best_cost:9.4f}  "
                 f"median {np.median(ev.costs):9.4f}  dist {ev.distance[i_best]:6.2f} m  "
                 f"sigma {sigma:.3f}  evals/s {len(ev.costs) / wall:6.1f}  "
-                f"elapsed {_clock(self.elapsed())}  eta {_clock(self.eta(generation, evaluations))}")
+                f"elapsed {_clock(self.elapsed())}  "
+                f"eta {_clock(self.eta(generation + 1, evaluations))}")
 
 
 def _clock(seconds: float) -> str:
@@ -172,7 +150,7 @@ class Master:
 
     def evaluate(self, genomes: NDArray, generation: int) -> Gathered:
         self.cluster.broadcast((_EVALUATE, generation, len(genomes)))
-        gathered = self.cluster.evaluate(self.evaluator.evaluate, genomes, generation + 1,
+        gathered = self.cluster.evaluate(self.evaluator.evaluate, genomes, generation,
                                          len(genomes), self.n_genes, self.n_terms)
         assert gathered is not None
         return gathered
@@ -227,14 +205,15 @@ class Master:
                 rank=gathered.rank, mean=np.asarray(es.mean, dtype=np.float64),
                 sigma=float(es.sigma), wall_time_s=wall, elapsed_s=progress.elapsed()),
                 improved)
+            log.info(progress.line(generation, evaluations + len(candidates), ev,
+                                   float(es.sigma), best_cost, wall))
             generation += 1
             evaluations += len(candidates)
-            log.info(progress.line(generation, evaluations, ev, float(es.sigma), best_cost, wall))
             if self.stop.signal_name:
                 writer.set_status("interrupted", f"{self.stop.signal_name} after generation "
-                                  f"{generation}; continue with resume={writer.path}")
+                                  f"{generation - 1}; continue with resume={writer.path}")
                 log.warning("%s: stopped after generation %d; continue with: evogen-dist "
-                            "resume=%s", self.stop.signal_name, generation, writer.path)
+                            "resume=%s", self.stop.signal_name, generation - 1, writer.path)
                 return EXIT_INTERRUPTED
             if o.max_evaluations and evaluations >= o.max_evaluations:
                 reason = "max_evaluations"
@@ -253,16 +232,17 @@ class Master:
             return
         terms = ", ".join(f"{n} {v:.4g}" for n, v in zip(self.evaluator.term_names, best.terms)
                           if v)
-        log.info("finished (%s): best cost %.4f (%s) at generation %d", reason, best.cost,
-                 terms, best.generation + 1)
+        log.info("finished (%s): best cost %.4f (%s) at generation %d, candidate %d", reason,
+                 best.cost, terms, best.generation, best.index)
         log.info("run file: %s", writer.path)
         log.info("analyse:  evogen-analyze summary %s", writer.path)
 
 
-def run_master(cfg: Config, cluster: Cluster, command: str) -> int:
+def run_master(cfg: Config, cluster: Cluster, command: str, stop: StopRequest) -> int:
     """Run one job on the master; the other ranks must be in `serve`. Returns an exit code."""
-    stop = StopRequest()
-    stop.install()
+    if stop.signal_name:  # e.g. the next job of a multirun after a stop signal
+        log.warning("%s: not starting %s", stop.signal_name, cfg.run.path)
+        return EXIT_INTERRUPTED
     cluster.broadcast((_JOB, config_module.to_yaml(cfg)))
     writer = None
     try:
@@ -318,7 +298,7 @@ def serve(cluster: Cluster) -> int:
             _, generation, n_candidates = message
             evaluate: Callable = evaluator.evaluate if evaluator else _not_ready
             n_genes = evaluator.genome_map.size if evaluator else 0
-            cluster.evaluate(evaluate, None, generation + 1, n_candidates, n_genes,
+            cluster.evaluate(evaluate, None, generation, n_candidates, n_genes,
                              len(evaluator.term_names) if evaluator else 0)
         elif kind == _END_JOB:
             if evaluator is not None:

@@ -44,12 +44,20 @@ class Episode:
 
     distance: float  # m, root displacement along +x (at the stop, if stopped early)
     drift: float  # m, root displacement along y
+    heading: float  # rad, the root's yaw at the end (0: still facing +x)
     max_height: float  # m, highest root z
     fell: bool
     fall_time: float  # s, first time the fall rule held (duration if never)
     diverged: bool
     work: float  # J, integral of sum |actuator force x actuator velocity| dt
     simulated: float  # s, simulated time (shorter than planned when stopped early)
+
+
+def yaw(quat: NDArray) -> float:
+    """Heading (rad) of a body with orientation quat (w, x, y, z): its x axis' angle about
+    world z."""
+    w, x, y, z = quat
+    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
 class Simulator:
@@ -150,7 +158,8 @@ class Simulator:
         dt = self.model.opt.timestep
         simulated = states.shape[0] * dt
         if diverged or states.shape[0] == 0:
-            return Episode(distance=0.0, drift=0.0, max_height=float(initial_state[self._qpos + 2]),
+            return Episode(distance=0.0, drift=0.0, heading=0.0,
+                           max_height=float(initial_state[self._qpos + 2]),
                            fell=fall_step >= 0, fall_time=simulated, diverged=diverged,
                            work=0.0, simulated=simulated)
         before = np.vstack([initial_state[None], states[:-1]])  # state at each step's start
@@ -164,6 +173,7 @@ class Simulator:
         return Episode(
             distance=float(states[-1, root] - initial_state[root]),
             drift=float(states[-1, root + 1] - initial_state[root + 1]),
+            heading=yaw(states[-1, root + 3:root + 7]) - yaw(initial_state[root + 3:root + 7]),
             max_height=float(states[:, root + 2].max()),
             fell=fall_step >= 0,
             fall_time=(fall_step + 1) * dt if fall_step >= 0 else simulated,

@@ -64,7 +64,7 @@ def test_progress_lines_and_summary(workdir):
     proc = run_cli([*TINY, f"run.path={path}"], ranks=2)
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
-    for word in ("gen    1", "evals", "best", "median", "dist", "sigma", "evals/s", "elapsed",
+    for word in ("gen    0", "evals", "best", "median", "dist", "sigma", "evals/s", "elapsed",
                  "eta", f"evogen-analyze summary {path}", "best cost"):
         assert word in out, out
     assert out.count("gen ") >= 3
@@ -73,14 +73,15 @@ def test_progress_lines_and_summary(workdir):
 
 FAULT = textwrap.dedent("""
     import sys
+    from mpi4py import MPI
     from evogen_dist import rollout
-    from evogen_dist.cluster import Cluster
+    rank = MPI.COMM_WORLD.Get_rank()
     real = rollout.Simulator.run
     failing_rank = int(sys.argv.pop(1))
     calls = []
     def failing(self, *args, **kwargs):
         calls.append(1)
-        if Cluster().rank == failing_rank and len(calls) == 5:  # the 2nd generation, 2nd candidate
+        if rank == failing_rank and len(calls) == 5:  # the 2nd generation, 2nd candidate
             raise FloatingPointError("injected by the test")
         return real(self, *args, **kwargs)
     rollout.Simulator.run = failing
@@ -101,10 +102,15 @@ def test_exception_on_a_rank_ends_the_job_with_a_message(workdir, failing_rank):
         capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1, proc.stderr
     assert time.monotonic() - started < 60
-    assert f"rank {failing_rank}: generation 2, candidate {4 if failing_rank else 1}:" in proc.stdout + proc.stderr
+    assert f"rank {failing_rank}: generation 1, candidate {4 if failing_rank else 1}:" in proc.stdout + proc.stderr
     assert "FloatingPointError: injected by the test" in proc.stdout + proc.stderr
     with open_run(path) as run:
         assert run.status == "failed" and run.n_generations == 1
+
+
+def children(pid: int) -> list[int]:
+    found = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True)
+    return [int(p) for p in found.stdout.split()]
 
 
 def test_kill_minus_nine_of_a_rank_ends_the_job(workdir):
@@ -120,12 +126,11 @@ def test_kill_minus_nine_of_a_rank_ends_the_job(workdir):
                     if run.n_generations >= 1:
                         break
             time.sleep(0.2)
-        worker = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True)
-        pids = [int(p) for p in worker.stdout.split()]
-        # The launcher's children are the ranks (hydra_pmi_proxy then python); kill rank 1.
-        ranks = subprocess.run(["pgrep", "-f", "evogen-dist"], capture_output=True, text=True)
-        candidates = [int(p) for p in ranks.stdout.split() if int(p) not in (proc.pid, *pids)]
-        assert candidates, "no rank processes found"
+        # mpirun -> hydra_pmi_proxy -> the ranks: kill the last-started rank of this job.
+        proxies = children(proc.pid)
+        ranks = [rank for proxy in proxies for rank in children(proxy)]
+        assert len(ranks) == 2, (proxies, ranks)
+        candidates = ranks
         os.kill(max(candidates), signal.SIGKILL)
         proc.wait(timeout=60)
     finally:

@@ -10,7 +10,7 @@ import numpy as np
 
 
 def episode(**changes):
-    base = dict(distance=2.0, drift=0.1, max_height=0.3, fell=False, fall_time=4.0,
+    base = dict(distance=2.0, drift=0.1, heading=0.0, max_height=0.3, fell=False, fall_time=4.0,
                 diverged=False, work=10.0, simulated=4.0)
     return Episode(**{**base, **changes})
 
@@ -50,12 +50,17 @@ def test_speed_and_drift():
     assert t["drift"] == pytest.approx(0.2)
 
 
+def test_heading_change_is_wrapped():
+    assert terms(episode(heading=0.5), w_heading=2.0)["heading"] == pytest.approx(1.0)
+    assert terms(episode(heading=2 * np.pi - 0.1), w_heading=1.0)["heading"] == pytest.approx(0.1)
+
+
 def test_divergence_costs_only_the_failure_cost():
     t = terms(episode(diverged=True), failure_cost=123.0)
     assert t["failure"] == 123.0 and sum(t.values()) == 123.0
 
 
 def test_aggregate_worst_and_mean():
-    per_episode = np.array([[1.0, 0, 0, 0, 0, 0, 0], [0.5, 0, 5.0, 0, 0, 0, 0]])
+    per_episode = np.array([[1.0, 0, 0, 0, 0, 0, 0, 0], [0.5, 0, 5.0, 0, 0, 0, 0, 0]])
     np.testing.assert_array_equal(aggregate(per_episode, "worst"), per_episode[1])
     np.testing.assert_array_equal(aggregate(per_episode, "mean"), per_episode.mean(axis=0))

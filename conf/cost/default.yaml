@@ -1,5 +1,6 @@
 # Eq. 5: C = w_d / max(d, d_min) + w_j j + w_b b, plus energy (cost of transport), target speed
-# and drift terms (off at 0). Units and definitions: evogen_dist/cost.py.
+# drift and heading terms (energy and speed off at 0). Units and definitions: evogen_dist/cost.py.
+# Drift and heading keep gaits straight over the 60 s test, not only over the learning episode.
 w_distance: 1.0
 d_min: 0.02
 w_jump: 1.0
@@ -10,5 +11,6 @@ fall_tilt_deg: 60.0
 w_energy: 0.0
 target_speed: null
 w_speed: 0.0
-w_drift: 0.0
+w_drift: 0.5
+w_heading: 1.0
 failure_cost: 1000.0

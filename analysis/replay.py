@@ -1,0 +1,256 @@
+"""The paper's test: learn over a few seconds, test for about a minute (Sec. 3).
+
+A logged candidate's periodic signals are continued past the learning episode and tracked in
+the package's own `Simulator`, with the learning episode's model, start state, fall rule and
+check interval, so that the numbers are the same physics:
+
+    target_k = clip(center + f(k dt), ctrlrange),  k = 0 .. T-1      (Eq. 1, as evaluate.py)
+
+For T = the learning episode's steps the targets equal the logged `best.ctrl` bitwise, and
+the distance equals the logged `distance[g, i]`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evogen_dist import signals
+from evogen_dist.config import Config, SignalConfig
+from evogen_dist.cost import GRAVITY
+from evogen_dist.rollout import Episode, FallRule, Simulator
+from evogen_dist.runlog import Run
+
+from evogen_dist.analysis.body import Body, body_of, joint_params as genome_joint_params
+from evogen_dist.analysis.runs import AnalysisError, Candidate, config
+
+DEFAULT_TEST_S = 60.0
+
+
+def reference_ctrl(params: NDArray[np.float64], *, n_steps: int, timestep: float,
+                   signal: SignalConfig, actuator_joint: NDArray[np.int_],
+                   ctrl_range: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(T, nu) servo targets of joint params (J, 5) (a, omega, theta, lambda, center) at
+    t = k timestep, k < n_steps: center + f(t), clipped to each actuator's ctrlrange (rad)."""
+    t = np.arange(n_steps) * timestep
+    f = signals.evaluate(params[:, :4], t, signal)
+    target = params[:, 4] + f
+    return np.clip(target[:, actuator_joint], ctrl_range[:, 0], ctrl_range[:, 1])
+
+
+def fall_rule(cfg: Config, body: Body) -> FallRule:
+    """The learning episode's fall rule (evaluate.Evaluator's)."""
+    return FallRule(min_height=cfg.cost.fall_height * body.standing_height,
+                    min_up=math.cos(math.radians(cfg.cost.fall_tilt_deg)))
+
+
+def simulator(cfg: Config, body: Body, *, early_stop: bool) -> Simulator:
+    """A Simulator like the learning episode's, on the logged model."""
+    return Simulator(body.model, root_qposadr=body.root_qposadr, fall=fall_rule(cfg, body),
+                     check_steps=max(1, round(cfg.sim.check_interval / body.timestep)),
+                     early_stop=early_stop)
+
+
+class _CountingEngine:
+    """Wraps the Simulator's rollout engine to advance a progress bar per chunk.
+
+    Simulator.run has no progress hook; it calls `self._engine.rollout(..., nstep=n, ...)`
+    once per chunk, so counting those calls reports progress without touching the physics."""
+
+    def __init__(self, engine, bar) -> None:
+        self._engine, self._bar = engine, bar
+
+    def rollout(self, *args, **kwargs):
+        result = self._engine.rollout(*args, **kwargs)
+        self._bar.update(int(kwargs.get("nstep", 0)))
+        return result
+
+
+@dataclass(frozen=True)
+class Replay:
+    """A simulated replay: the Episode summary and every state."""
+
+    episode: Episode
+    states: NDArray[np.float64]  # (S + 1, nstate) the start state, then after each step
+    ctrl: NDArray[np.float64]  # (T, nu) the planned targets
+    body: Body
+    timestep: float
+
+
+def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None = None,
+           progress: bool = True, cfg: Config | None = None, body: Body | None = None
+           ) -> Replay:
+    """Replay `cand` for `seconds` (s) from the logged start state; early_stop defaults to
+    the run's sim.early_stop (stop once fallen, at the end of that check interval)."""
+    from tqdm import tqdm
+
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise AnalysisError(f"--seconds: expected a duration > 0 s, got {seconds}")
+    cfg = cfg or config(run)
+    body = body or body_of(run, cfg)
+    params = cand.joint_params
+    if params is None:
+        params = genome_joint_params(run, cfg, body, cand.genome)
+    dt = body.timestep
+    n_steps = max(1, round(seconds / dt))
+    ctrl = reference_ctrl(params, n_steps=n_steps, timestep=dt, signal=cfg.signal,
+                          actuator_joint=body.actuator_joint, ctrl_range=body.ctrl_range)
+    sim = simulator(cfg, body, early_stop=cfg.sim.early_stop if early_stop is None
+                    else early_stop)
+    start = sim.initial_state(run.header.init_qpos, run.header.init_qvel)
+    states = np.empty((n_steps + 1, sim.nstate))
+    states[0] = start
+    with tqdm(total=n_steps, unit="step", unit_scale=True, desc="replay", leave=False,
+              disable=not progress) as bar:
+        if hasattr(sim, "_engine"):
+            sim._engine = _CountingEngine(sim._engine, bar)
+        episode = sim.run(start, ctrl, states=states[1:])
+    done = round(episode.simulated / dt)
+    return Replay(episode, states[:done + 1], ctrl, body, dt)
+
+
+# -- the test ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """What passes the test."""
+
+    min_speed_bl: float = 1.0  # body lengths per second, forward
+    max_drift_ratio: float = 0.25  # |sideways drift| / forward distance
+    max_yaw_deg: float = 45.0  # largest |heading change| during the test, degrees
+    allow_fall: bool = False
+    max_cot: float | None = None  # cost of transport W / (m g d), -
+
+
+@dataclass(frozen=True)
+class GaitReport:
+    """The test's numbers (SI, angles in degrees) and verdicts."""
+
+    run: str
+    candidate: str
+    generation: int
+    index: int
+    planned_s: float  # s asked for
+    simulated_s: float  # s simulated (shorter if stopped at a fall)
+    early_stop: bool
+    distance_m: float  # forward (+x) root displacement
+    drift_m: float  # sideways (+y) root displacement
+    speed_m_s: float  # distance / simulated time
+    body_length_m: float
+    speed_bl_s: float  # body lengths per second
+    drift_ratio: float | None  # |drift| / distance; None when distance <= 0
+    heading_deg: float  # direction of travel, atan2(drift, distance)
+    yaw_change_deg: float | None  # the root's heading at the end (or fall) minus at the start
+    max_abs_yaw_deg: float | None  # largest |heading change| until the end (or fall)
+    fell: bool
+    fall_time_s: float | None
+    diverged: bool
+    max_height_m: float
+    work_j: float  # actuators' absolute mechanical work
+    mass_kg: float
+    cost_of_transport: float | None  # W / (m g d); None when distance <= 0
+    logged_distance_m: float  # the candidate's distance in its learning episode
+    learning_s: float  # the learning episode's duration
+    checks: dict[str, bool] = field(default_factory=dict)
+    limits: dict[str, float | bool | None] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return all(self.checks.values())
+
+    def as_dict(self) -> dict:
+        return {**asdict(self), "passed": self.passed}
+
+
+def yaw_deg(states: NDArray[np.float64], root_qposadr: int) -> NDArray[np.float64]:
+    """(S,) unwrapped heading of the root's x axis about world z, degrees, per state row."""
+    w, x, y, z = (states[:, 1 + root_qposadr + 3 + i] for i in range(4))
+    return np.degrees(np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))))
+
+
+def run_test(run: Run, cand: Candidate, *, seconds: float = DEFAULT_TEST_S,
+             thresholds: Thresholds = Thresholds(), early_stop: bool | None = None,
+             progress: bool = True) -> GaitReport:
+    """Replay `cand` for `seconds` and judge it against `thresholds`."""
+    cfg = config(run)
+    rep = replay(run, cand, seconds=seconds, early_stop=early_stop, progress=progress, cfg=cfg)
+    ep, body = rep.episode, rep.body
+    simulated = ep.simulated
+    speed = ep.distance / simulated if simulated > 0 else 0.0
+    forward = ep.distance > 0
+    if ep.diverged:
+        yaw_change = max_yaw = None
+    else:  # the heading of a fallen body is meaningless: up to the fall
+        upright = rep.states[:round(ep.fall_time / rep.timestep) + 1] if ep.fell else rep.states
+        yaw = yaw_deg(upright, body.root_qposadr)
+        yaw_change = float(yaw[-1] - yaw[0])
+        max_yaw = float(np.abs(yaw - yaw[0]).max())
+    drift_ratio = abs(ep.drift) / ep.distance if forward else None
+    cot = ep.work / (body.mass * GRAVITY * ep.distance) if forward else None
+    speed_bl = speed / body.body_length
+    checks = {
+        "no divergence": not ep.diverged,
+        "no fall": thresholds.allow_fall or not ep.fell,
+        "speed": speed_bl >= thresholds.min_speed_bl,
+        "drift": drift_ratio is not None and drift_ratio <= thresholds.max_drift_ratio,
+        "heading": max_yaw is not None and max_yaw <= thresholds.max_yaw_deg,
+    }
+    if thresholds.max_cot is not None:
+        checks["cost of transport"] = cot is not None and cot <= thresholds.max_cot
+    return GaitReport(
+        run=str(run.path), candidate=cand.label, generation=cand.generation, index=cand.index,
+        planned_s=rep.ctrl.shape[0] * rep.timestep, simulated_s=simulated,
+        early_stop=cfg.sim.early_stop if early_stop is None else early_stop,
+        distance_m=ep.distance, drift_m=ep.drift, speed_m_s=speed,
+        body_length_m=body.body_length, speed_bl_s=speed_bl, drift_ratio=drift_ratio,
+        heading_deg=math.degrees(math.atan2(ep.drift, ep.distance)),
+        yaw_change_deg=yaw_change, max_abs_yaw_deg=max_yaw, fell=ep.fell,
+        fall_time_s=ep.fall_time if ep.fell else None, diverged=ep.diverged,
+        max_height_m=ep.max_height, work_j=ep.work, mass_kg=body.mass,
+        cost_of_transport=cot, logged_distance_m=cand.distance,
+        learning_s=run.header.duration, checks=checks, limits=asdict(thresholds))
+
+
+def format_test(result: GaitReport) -> str:
+    """The test as a short report, one quantity a line, the verdicts last."""
+    r = result
+    lim = r.limits
+
+    def opt(value: float | None, fmt: str, unit: str = "") -> str:
+        return "n/a" if value is None else f"{value:{fmt}}{unit}"
+
+    fell = (f"yes, at {r.fall_time_s:.2f} s" if r.fell else "no")
+    stop = ", stopped at the fall" if r.fell and r.early_stop and r.simulated_s < r.planned_s \
+        else ""
+    until = " until the fall" if r.fell else ""
+    lines = [
+        f"test of {r.run}: {r.candidate}",
+        f"  simulated        {r.simulated_s:.2f} s of {r.planned_s:.2f} s{stop} "
+        f"(its learning episode: {r.logged_distance_m:.3f} m in {r.learning_s:.2f} s)",
+        f"  distance         {r.distance_m:.3f} m forward, {r.drift_m:+.3f} m sideways",
+        f"  mean speed       {r.speed_m_s:.3f} m/s = {r.speed_bl_s:.2f} body lengths/s "
+        f"(body length {r.body_length_m:.3f} m)",
+        f"  heading          travel {r.heading_deg:+.1f} deg, yaw change{until} "
+        f"{opt(r.yaw_change_deg, '+.1f', ' deg')} (largest "
+        f"{opt(r.max_abs_yaw_deg, '.1f', ' deg')}), drift ratio {opt(r.drift_ratio, '.3f')}",
+        f"  fell             {fell}",
+        f"  diverged         {'yes' if r.diverged else 'no'}",
+        f"  energy           work {r.work_j:.1f} J, cost of transport "
+        f"{opt(r.cost_of_transport, '.3f')} (mass {r.mass_kg:.2f} kg)",
+    ]
+    limits = {
+        "no divergence": "the simulation stays finite",
+        "no fall": "fall allowed" if lim["allow_fall"] else "never falls",
+        "speed": f">= {lim['min_speed_bl']:g} body lengths/s",
+        "drift": f"|drift| / distance <= {lim['max_drift_ratio']:g}",
+        "heading": f"largest |yaw change| <= {lim['max_yaw_deg']:g} deg",
+        "cost of transport": f"<= {lim['max_cot']}",
+    }
+    for name, ok in r.checks.items():
+        lines.append(f"  {'pass' if ok else 'FAIL'}  {name:18s} {limits[name]}")
+    lines.append("PASS" if r.passed else "FAIL")
+    return "\n".join(lines)

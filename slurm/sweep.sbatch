@@ -1,0 +1,1 @@
+evogen.sbatch
