@@ -1,4 +1,4 @@
-# Eq. 5: C = w_d / max(d, d_min) + w_j j + w_b b, plus energy (cost of transport), target speed
+# Eq. 5: C = w_d / max(d, d_min) + w_j j + w_b b, plus energy (cost of transport), target speed,
 # drift and heading terms (energy and speed off at 0). Units and definitions: evogen_dist/cost.py.
 # Drift and heading keep gaits straight over the 60 s test, not only over the learning episode.
 w_distance: 1.0

@@ -1,0 +1,127 @@
+"""Gaits with the defaults: creature x sharing x seed, each learned with `mpirun -n 2` and
+put through the paper's 60 s test (`evogen-analyze test`). Writes bench/results/gaits.json
+and README's results table (between <!-- results:start --> and <!-- results:end -->).
+
+    python bench/gaits.py                       # 3 creatures x 2 sharing modes x seeds 0..4
+    python bench/gaits.py --creatures quadruped --sharing mirrored --seeds 0 --generations 5
+
+Benchmark-class: the full grid takes about half an hour on a 2-core machine. A tiny version
+runs in tests/test_gaits_smoke.py.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+RESULTS = ROOT / "bench" / "results" / "gaits.json"
+
+
+def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
+                   extra: list[str]) -> dict:
+    """One run and its 60 s test: the test's JSON plus learning wall time (s)."""
+    path = folder / f"{creature}-{sharing}-seed{seed}.h5"
+    started = time.perf_counter()
+    learn = subprocess.run(
+        [str(BIN / "mpirun"), "-n", "2", str(BIN / "evogen-dist"), f"creature={creature}",
+         f"sharing={sharing}", f"seed={seed}", f"run.path={path}", *extra],
+        capture_output=True, text=True, cwd=folder)
+    learn_s = time.perf_counter() - started
+    if learn.returncode != 0:
+        raise RuntimeError(f"{path.name}: evogen-dist exited {learn.returncode}: "
+                           f"{learn.stderr.strip()[-500:]}")
+    test = subprocess.run([str(BIN / "evogen-analyze"), "test", str(path), "--seconds", "60",
+                           "--json", "--no-progress"], capture_output=True, text=True)
+    if test.returncode not in (0, 1):
+        raise RuntimeError(f"{path.name}: evogen-analyze test exited {test.returncode}: "
+                           f"{test.stderr.strip()}")
+    report = json.loads(test.stdout)
+    return {"creature": creature, "sharing": sharing, "seed": seed, "learn_s": learn_s,
+            **{k: report[k] for k in ("speed_bl_s", "speed_m_s", "fell", "fall_time_s",
+                                      "drift_ratio", "max_abs_yaw_deg", "cost_of_transport",
+                                      "passed", "checks")}}
+
+
+def table(rows: list[dict]) -> str:
+    """Markdown: one line per creature x sharing, means over seeds."""
+    lines = ["| creature | sharing | seeds passing | speed (BL/s) | falls in 60 s | drift ratio "
+             "| largest yaw (deg) | cost of transport | time to learn (s) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for row in rows:
+        groups.setdefault((row["creature"], row["sharing"]), []).append(row)
+
+    def mean_sd(values: list[float], digits: int = 2) -> str:
+        if len(values) == 1:
+            return f"{values[0]:.{digits}f}"
+        return f"{statistics.mean(values):.{digits}f} ± {statistics.stdev(values):.{digits}f}"
+
+    for (creature, sharing), group in groups.items():
+        passing = [str(r["seed"]) for r in group if r["passed"]]
+        lines.append(
+            f"| {creature} | {sharing} | {len(passing)}/{len(group)} "
+            f"({', '.join(passing) or 'none'}) | {mean_sd([r['speed_bl_s'] for r in group])} | "
+            f"{sum(r['fell'] for r in group)} | {mean_sd([r['drift_ratio'] for r in group])} | "
+            f"{mean_sd([r['max_abs_yaw_deg'] for r in group], 0)} | "
+            f"{mean_sd([r['cost_of_transport'] for r in group])} | "
+            f"{mean_sd([r['learn_s'] for r in group], 0)} |")
+    return "\n".join(lines)
+
+
+def write_readme(rows: list[dict], extra: list[str], when: str) -> None:
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    start, end = "<!-- results:start -->", "<!-- results:end -->"
+    budget = " ".join(extra) if extra else "the defaults"
+    section = (
+        f"{start}\n## Gaits with the defaults\n\n"
+        f"Each row: `mpirun -n 2 evogen-dist creature=C sharing=S seed=K` ({budget}) on a "
+        f"2-core machine, then `evogen-analyze test RUN.h5 --seconds 60` (pass: no fall, at "
+        f"least 1 body length/s, sideways drift <= 0.25 of the distance, yaw within 45°). "
+        f"Means ± std over seeds; made by `python bench/gaits.py` on {when}.\n\n"
+        f"{table(rows)}\n{end}")
+    readme.write_text(text[:text.index(start)] + section + text[text.index(end) + len(end):])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--creatures", default="quadruped,hexapod,biped_ball")
+    parser.add_argument("--sharing", default="per_joint,mirrored")
+    parser.add_argument("--seeds", default="0,1,2,3,4")
+    parser.add_argument("--generations", type=int, default=None,
+                        help="optimizer.max_generations (default: the config's)")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--no-readme", action="store_true")
+    args = parser.parse_args()
+    extra = [f"optimizer.max_generations={args.generations}"] if args.generations else []
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="evogen-gaits-") as folder:
+        for creature in args.creatures.split(","):
+            for sharing in args.sharing.split(","):
+                for seed in (int(s) for s in args.seeds.split(",")):
+                    row = learn_and_test(creature, sharing, seed, Path(folder), extra)
+                    rows.append(row)
+                    print(f"{creature:10s} {sharing:9s} seed {seed}: "
+                          f"{'PASS' if row['passed'] else 'fail'}  {row['speed_bl_s']:.2f} BL/s, "
+                          f"fell {row['fell']}, drift {row['drift_ratio']:.2f}, "
+                          f"yaw {row['max_abs_yaw_deg']:.0f} deg, learned in "
+                          f"{row['learn_s']:.0f} s", flush=True)
+    when = datetime.now(timezone.utc).strftime("%Y-%m-%d")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"date": when, "overrides": extra, "rows": rows}, indent=1))
+    if not args.no_readme:
+        write_readme(rows, extra, when)
+    print(table(rows))
+
+
+if __name__ == "__main__":
+    main()

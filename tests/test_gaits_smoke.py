@@ -1,0 +1,22 @@
+"""A one-creature, one-seed, small-budget run of bench/gaits.py: the table comes from real runs."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_gaits_script_learns_tests_and_tabulates(tmp_path):
+    out = tmp_path / "gaits.json"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "gaits.py"), "--creatures", "hexapod",
+         "--sharing", "mirrored", "--seeds", "0", "--generations", "2", "--no-readme",
+         "--out", str(out)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(out.read_text())["rows"]
+    assert len(rows) == 1 and rows[0]["creature"] == "hexapod" and rows[0]["seed"] == 0
+    assert set(rows[0]["checks"]) == {"no divergence", "no fall", "speed", "drift", "heading"}
+    assert rows[0]["passed"] == all(rows[0]["checks"].values())
+    assert "| hexapod | mirrored | " in proc.stdout
