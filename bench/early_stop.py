@@ -87,7 +87,15 @@ def main() -> None:
         how=(f"first {args.generations} default CMA-ES populations ({n_candidates} candidates, "
              f"{fell.mean():.0%} fall), each evaluated by both evaluators in turn; median of "
              f"{args.rounds} rounds, CPU time (wall-time ratio {wall_ratio['median']:.2f})"))]
+    differ = int(np.sum(costs_on != costs_off))
+    note = (f"Early stop is not only faster: it changes the cost of a fallen candidate (its "
+            f"distance is taken at the stop), so {differ} of the {n_candidates} costs differ "
+            f"(all of fallen candidates: {bool(np.all((costs_on != costs_off) <= fell))}) and "
+            f"CMA-ES ranks {sum(not s for s in same_ranking)} of {len(same_ranking)} "
+            "populations differently: sim.early_stop changes the optimisation, not just its "
+            "speed.")
     details = {
+        "readme_note": note,
         "config_overrides": args.overrides, "generations": args.generations,
         "rounds": args.rounds, "candidates": n_candidates, "popsize": cfg.optimizer.popsize,
         "episode_s": cfg.sim.duration, "check_interval_s": cfg.sim.check_interval,

@@ -19,7 +19,13 @@ ORDER = ("sim_efficiency", "early_stop", "parallel", "vs_evalparallel", "time_to
 
 
 def _results() -> list[dict]:
-    found = {p.stem: json.loads(p.read_text()) for p in sorted(RESULTS.glob("*.json"))}
+    """The benchmark result files (benchlib.write_result's schema); other JSON files in
+    bench/results (gaits.json has its own README section) are left out."""
+    found = {}
+    for path in sorted(RESULTS.glob("*.json")):
+        data = json.loads(path.read_text())
+        if isinstance(data, dict) and {"benchmark", "figures", "machine"} <= data.keys():
+            found[path.stem] = data
     names = [n for n in ORDER if n in found] + sorted(n for n in found if n not in ORDER)
     return [found[n] for n in names]
 

@@ -8,8 +8,7 @@ is stopped once the creature has fallen (if `sim.early_stop`).
 
 Divergence is data, not an exception: MuJoCo resets a diverged simulation to its initial
 pose (mjWARN_BADQACC), which would score as standing still, so a chunk whose time column
-jumps back, whose warning counters rise, or whose state is not finite marks the episode as
-diverged.
+jumps back, or whose state is not finite, marks the episode as diverged.
 """
 
 from __future__ import annotations
@@ -22,11 +21,6 @@ from mujoco import rollout as mj_rollout
 from numpy.typing import NDArray
 
 FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
-_DIVERGENCE_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-)
 
 
 @dataclass(frozen=True)
@@ -79,6 +73,7 @@ class Simulator:
         self._qpos = 1 + root_qposadr  # state column of the root x (column 0 is time)
         self._qvel = 1 + model.nq
         self._engine = mj_rollout.Rollout(nthread=0)
+        self._models, self._datas = [model], [self.data]  # what rollout takes, built once
         self._no_sensors = np.empty((1, check_steps, model.nsensordata))
         gear = model.actuator_gear[:, 0]
         self._gain = model.actuator_gainprm[:, 0]
@@ -123,7 +118,8 @@ class Simulator:
             n = min(self.check_steps, n_steps - done)
             chunk = states[done:done + n]
             self._engine.rollout(
-                [model], [d], start, ctrl[done:done + n].reshape(1, n, -1), skip_checks=True,
+                self._models, self._datas, start, ctrl[done:done + n].reshape(1, n, -1),
+                skip_checks=True,
                 nstep=n, initial_warmstart=warm, state=chunk.reshape(1, n, -1),
                 sensordata=self._no_sensors[:, :n])
             if self._diverged(chunk, t0 + (done + n) * dt, dt):
@@ -142,9 +138,10 @@ class Simulator:
         return self._summarise(initial_state, ctrl[:done], states[:done], fall_step, diverged)
 
     def _diverged(self, chunk: NDArray, end_time: float, dt: float) -> bool:
-        warned = any(self.data.warning[w].number > 0 for w in _DIVERGENCE_WARNINGS)
-        return (warned or abs(chunk[-1, 0] - end_time) > 0.5 * dt
-                or not np.all(np.isfinite(chunk)))
+        """A chunk diverged if MuJoCo reset the simulation (its reaction to a bad qpos, qvel
+        or qacc: time starts again from 0) or left a non-finite state (it would persist to
+        the last row)."""
+        return abs(chunk[-1, 0] - end_time) > 0.5 * dt or not np.isfinite(chunk[-1]).all()
 
     def _fallen(self, states: NDArray) -> NDArray:
         """(T,) whether the fall rule holds after each step of states (T, nstate)."""

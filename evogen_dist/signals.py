@@ -52,10 +52,14 @@ def unit_shape(b: NDArray, cos_phase: NDArray) -> NDArray:
     b_abs = np.abs(b)
     c_signed = sign * c
     small = b_abs < _SMALL_BETA
-    b_safe = np.where(small, 1.0, b_abs)  # keeps the unused branch free of 0/0
-    large = 1.0 - 2.0 * np.expm1(b_safe * (c_signed - 1.0)) / np.expm1(-2.0 * b_safe)
-    series = c_signed + b_abs * (c_signed * c_signed - 1.0) / 2.0
-    return np.clip(sign * np.where(small, series, large), -1.0, 1.0)
+    if small.any():
+        b_safe = np.where(small, 1.0, b_abs)  # keeps the unused branch free of 0/0
+        large = 1.0 - np.expm1(b_safe * (c_signed - 1.0)) * (2.0 / np.expm1(-2.0 * b_safe))
+        series = c_signed + b_abs * (c_signed * c_signed - 1.0) / 2.0
+        value = np.where(small, series, large)
+    else:  # the common case: no joint near lambda = 0
+        value = 1.0 - np.expm1(b_abs * (c_signed - 1.0)) * (2.0 / np.expm1(-2.0 * b_abs))
+    return np.clip(sign * value, -1.0, 1.0)
 
 
 def evaluate(params: NDArray, t: NDArray, signal: SignalConfig) -> NDArray:
