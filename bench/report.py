@@ -37,7 +37,7 @@ def _value(row: dict) -> str:
     if isinstance(v, int) or (isinstance(v, float) and v.is_integer() and abs(v) >= 10):
         return f"{int(v):,}"
     if row["unit"] == "fraction":
-        return f"{v:.1%}"
+        return f"{v:.2%}"
     return f"{v:.3g}"
 
 
