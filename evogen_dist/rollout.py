@@ -74,7 +74,7 @@ class Simulator:
         self._qvel = 1 + model.nq
         self._engine = mj_rollout.Rollout(nthread=0)
         self._models, self._datas = [model], [self.data]  # what rollout takes, built once
-        self._no_sensors = np.empty((1, check_steps, model.nsensordata))
+        self._no_sensors = np.empty((1, 0, model.nsensordata))
         gear = model.actuator_gear[:, 0]
         self._gain = model.actuator_gainprm[:, 0]
         self._bias = model.actuator_biasprm[:, :3]
@@ -114,14 +114,17 @@ class Simulator:
         fall_step = -1
         diverged = False
         done = 0
+        # Without early stop nothing needs checking between chunks: one rollout call (equal
+        # bitwise to chunks; only a diverged episode's `simulated` is then the full length).
+        chunk_steps = self.check_steps if self.early_stop else n_steps
         while done < n_steps:
-            n = min(self.check_steps, n_steps - done)
+            n = min(chunk_steps, n_steps - done)
             chunk = states[done:done + n]
             self._engine.rollout(
                 self._models, self._datas, start, ctrl[done:done + n].reshape(1, n, -1),
                 skip_checks=True,
                 nstep=n, initial_warmstart=warm, state=chunk.reshape(1, n, -1),
-                sensordata=self._no_sensors[:, :n])
+                sensordata=self._sensors(n))
             if self._diverged(chunk, t0 + (done + n) * dt, dt):
                 diverged = True
                 done += n
@@ -136,6 +139,12 @@ class Simulator:
             start = chunk[-1:]
             warm = d.qacc_warmstart.reshape(1, -1).copy()
         return self._summarise(initial_state, ctrl[:done], states[:done], fall_step, diverged)
+
+    def _sensors(self, n_steps: int) -> NDArray:
+        """(1, n_steps, nsensordata) scratch output for rollout (the built-ins have none)."""
+        if self._no_sensors.shape[1] < n_steps:
+            self._no_sensors = np.empty((1, n_steps, self.model.nsensordata))
+        return self._no_sensors[:, :n_steps]
 
     def _diverged(self, chunk: NDArray, end_time: float, dt: float) -> bool:
         """A chunk diverged if MuJoCo reset the simulation (its reaction to a bad qpos, qvel

@@ -58,7 +58,7 @@ def simulator(model, check_steps=125, early_stop=False):
 @pytest.mark.parametrize("check_steps", [1, 7, 125, 5000])
 def test_chunked_rollout_equals_plain_mj_step_loop(check_steps):
     model = table_model()
-    sim = simulator(model, check_steps)
+    sim = simulator(model, check_steps, early_stop=True)  # chunks; this gait never falls
     qvel = np.zeros(model.nv)
     qvel[6:] = [0.3, -0.2, 0.1, 0.0]
     ctrl = gait(1000)
@@ -92,12 +92,13 @@ def test_work_matches_mujoco_actuator_forces():
     assert episode.work == pytest.approx(work, rel=1e-9)
 
 
-def test_absurd_gains_diverge_and_are_flagged():
+@pytest.mark.parametrize("early_stop", [True, False])
+def test_absurd_gains_diverge_and_are_flagged(early_stop):
     model = table_model(kp=1e12, forcerange="")
-    sim = simulator(model)
+    sim = simulator(model, early_stop=early_stop)
     episode = sim.run(sim.initial_state(model.qpos0, np.zeros(model.nv)), gait(1000, 3.0))
-    assert episode.diverged
-    assert episode.simulated < 2.0
+    assert episode.diverged and episode.distance == 0.0
+    assert episode.simulated < 2.0 if early_stop else episode.simulated == pytest.approx(2.0)
 
 
 def test_fall_detected_and_episode_stopped_early():
