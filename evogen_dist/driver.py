@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from evogen_dist import __version__, config as config_module
 from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered
-from evogen_dist.config import Config, ConfigError
+from evogen_dist.config import Config
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluation, Evaluator
 from evogen_dist.runlog import Best, Generation, Run, RunHeader, RunWriter
@@ -54,7 +54,8 @@ class ResumeMismatch(ValueError):
 
 def pycma_seed(seed: int, restart: int) -> int:
     """A positive pycma seed for (seed, restart); pycma reads 0 as 'seed from the clock'."""
-    return int(np.random.SeedSequence([seed % 2**32, restart]).generate_state(1)[0] % (2**31 - 2)) + 1
+    state = np.random.SeedSequence([seed % 2**32, restart]).generate_state(1)[0]
+    return int(state % (2**31 - 2)) + 1
 
 
 def make_es(cfg: Config, n_genes: int, restart: int) -> cma.CMAEvolutionStrategy:
@@ -103,7 +104,9 @@ def _clock(seconds: float) -> str:
     if not math.isfinite(seconds):
         return "--:--"
     minutes, secs = divmod(int(round(seconds)), 60)
-    return f"{minutes // 60}:{minutes % 60:02d}:{secs:02d}" if minutes >= 60 else f"{minutes}:{secs:02d}"
+    if minutes >= 60:
+        return f"{minutes // 60}:{minutes % 60:02d}:{secs:02d}"
+    return f"{minutes}:{secs:02d}"
 
 
 def versions(cluster: Cluster) -> dict[str, str]:
@@ -149,11 +152,10 @@ class Master:
                     terms=terms.copy(), joint_params=joint_params, ctrl=ctrl)
 
     def evaluate(self, genomes: NDArray, generation: int) -> Gathered:
+        """Collective: every rank evaluates its share of genomes (P, D)."""
         self.cluster.broadcast((_EVALUATE, generation, len(genomes)))
-        gathered = self.cluster.evaluate(self.evaluator.evaluate, genomes, generation,
-                                         len(genomes), self.n_genes, self.n_terms)
-        assert gathered is not None
-        return gathered
+        return self.cluster.evaluate(self.evaluator.evaluate, genomes, generation,
+                                     len(genomes), self.n_genes, self.n_terms)
 
     def run(self, writer: RunWriter, logged: Run | None) -> int:
         cfg = self.cfg
@@ -315,7 +317,3 @@ def _not_ready(genomes: NDArray) -> Evaluation:
 def shutdown(cluster: Cluster, code: int) -> None:
     """Master: release the other ranks with the job's exit code."""
     cluster.broadcast((_EXIT, code))
-
-
-__all__ = ["run_master", "serve", "shutdown", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
-           "EXIT_INTERRUPTED", "ConfigError", "ResumeMismatch"]
