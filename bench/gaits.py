@@ -4,6 +4,7 @@ and README's results table (between <!-- results:start --> and <!-- results:end 
 
     python bench/gaits.py                       # 3 creatures x 2 sharing modes x seeds 0..4
     python bench/gaits.py --creatures quadruped --sharing mirrored --seeds 0 --generations 5
+    python bench/gaits.py --table-only          # README's table from bench/results/gaits.json
 
 Benchmark-class: the full grid takes about half an hour on a 2-core machine. A tiny version
 runs in tests/test_gaits_smoke.py.
@@ -51,16 +52,30 @@ def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
                                       "passed", "checks")}}
 
 
+def _number(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def save(path: Path, rows: list[dict], extra: list[str]) -> None:
+    """The rows so far, so that an interrupted grid keeps what it measured."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    when = datetime.now(timezone.utc).strftime("%Y-%m-%d")
+    path.write_text(json.dumps({"date": when, "overrides": extra, "rows": rows}, indent=1))
+
+
 def table(rows: list[dict]) -> str:
     """Markdown: one line per creature x sharing, means over seeds."""
     lines = ["| creature | sharing | seeds passing | speed (BL/s) | falls in 60 s | drift ratio "
              "| largest yaw (deg) | cost of transport | time to learn (s) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     groups: dict[tuple[str, str], list[dict]] = {}
-    for row in rows:
+    for row in sorted(rows, key=lambda r: (r["creature"], r["sharing"], r["seed"])):
         groups.setdefault((row["creature"], row["sharing"]), []).append(row)
 
-    def mean_sd(values: list[float], digits: int = 2) -> str:
+    def mean_sd(values: list[float | None], digits: int = 2) -> str:
+        values = [v for v in values if v is not None]  # no drift ratio without progress
+        if not values:
+            return "-"
         if len(values) == 1:
             return f"{values[0]:.{digits}f}"
         return f"{statistics.mean(values):.{digits}f} ± {statistics.stdev(values):.{digits}f}"
@@ -101,25 +116,32 @@ def main() -> None:
                         help="optimizer.max_generations (default: the config's)")
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--no-readme", action="store_true")
+    parser.add_argument("--table-only", action="store_true",
+                        help="only rewrite README's table from the rows already in --out")
     args = parser.parse_args()
     extra = [f"optimizer.max_generations={args.generations}"] if args.generations else []
+    if args.table_only:
+        saved = json.loads(args.out.read_text())
+        write_readme(saved["rows"], saved["overrides"], saved["date"])
+        print(table(saved["rows"]))
+        return
     rows = []
     with tempfile.TemporaryDirectory(prefix="evogen-gaits-") as folder:
-        for creature in args.creatures.split(","):
-            for sharing in args.sharing.split(","):
-                for seed in (int(s) for s in args.seeds.split(",")):
-                    row = learn_and_test(creature, sharing, seed, Path(folder), extra)
-                    rows.append(row)
-                    print(f"{creature:10s} {sharing:9s} seed {seed}: "
-                          f"{'PASS' if row['passed'] else 'fail'}  {row['speed_bl_s']:.2f} BL/s, "
-                          f"fell {row['fell']}, drift {row['drift_ratio']:.2f}, "
-                          f"yaw {row['max_abs_yaw_deg']:.0f} deg, learned in "
-                          f"{row['learn_s']:.0f} s", flush=True)
-    when = datetime.now(timezone.utc).strftime("%Y-%m-%d")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"date": when, "overrides": extra, "rows": rows}, indent=1))
+        grid = [(c, s, int(k)) for k in args.seeds.split(",")  # seed-major: a cut-short grid
+                for c in args.creatures.split(",")    # still covers every creature
+                for s in args.sharing.split(",")]
+        for creature, sharing, seed in grid:
+            row = learn_and_test(creature, sharing, seed, Path(folder), extra)
+            rows.append(row)
+            save(args.out, rows, extra)
+            print(f"{creature:10s} {sharing:9s} seed {seed}: "
+                  f"{'PASS' if row['passed'] else 'fail'}  "
+                  f"{_number(row['speed_bl_s'])} BL/s, fell {row['fell']}, "
+                  f"drift {_number(row['drift_ratio'])}, "
+                  f"yaw {_number(row['max_abs_yaw_deg'], 0)} deg, learned in "
+                  f"{row['learn_s']:.0f} s", flush=True)
     if not args.no_readme:
-        write_readme(rows, extra, when)
+        write_readme(rows, extra, datetime.now(timezone.utc).strftime("%Y-%m-%d"))
     print(table(rows))
 
 
