@@ -738,7 +738,12 @@ def _read_header(file: h5py.File) -> RunHeader:
 
 
 def _read_best(file: h5py.File, n_generations: int) -> Best | None:
-    """The newest whole best slot of a complete generation, if any."""
+    """The newest whole best slot of a complete generation, if any.
+
+    Raises _Unsettled when both slots already hold later generations than the counter read
+    before them: the writer appended twice meanwhile, and the caller reads afresh. (A file
+    whose writer died never looks like that: its previous slot is always committed.)"""
+    moved_on = True
     for name in ("best", "best_previous"):
         group = file[name]
         values = {field: group[field][()] for field in _BEST_FIELDS}
@@ -746,6 +751,9 @@ def _read_best(file: h5py.File, n_generations: int) -> Best | None:
                 and _checksum(values) == group["checksum"][()]):
             return Best(**{**values, "generation": int(values["generation"]),
                            "index": int(values["index"]), "cost": float(values["cost"])})
+        moved_on &= bool(values["generation"] >= n_generations)
+    if moved_on:
+        raise _Unsettled("the best so far changed while reading")
     return None
 
 
