@@ -188,6 +188,19 @@ def write_result(name: str, title: str, machine: dict[str, Any], figures: list[d
     return path
 
 
+def finish(name: str, title: str, machine: dict[str, Any], figures: list[dict[str, Any]],
+           details: dict[str, Any]) -> None:
+    """Every benchmark's last step: write its JSON, say where, print its figures last."""
+    path = write_result(name, title, machine, figures, details)
+    print(f"wrote {path}", file=sys.stderr)
+    print_figures(figures)
+
+
+def method(doc: str) -> str:
+    """A benchmark module's docstring without its first and last paragraphs: how it measures."""
+    return doc.split("\n\n", 1)[1].rsplit("\n\n", 1)[0]
+
+
 def _jsonable(value: Any) -> Any:
     import numpy as np
 

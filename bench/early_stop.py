@@ -107,13 +107,11 @@ def main() -> None:
         "costs_differ": int(np.sum(costs_on != costs_off)),
         "costs_differ_only_where_fallen": bool(np.all((costs_on != costs_off) <= fell)),
         "same_cma_ranking_per_generation": same_ranking,
-        "method": __doc__.split("\n\n", 1)[1].rsplit("\n\n", 1)[0],
+        "method": benchlib.method(__doc__),
     }
     on.close()
     off.close()
-    path = benchlib.write_result("early_stop", "Early stop", machine, figures, details)
-    print(f"wrote {path}", file=sys.stderr)
-    benchlib.print_figures(figures)
+    benchlib.finish("early_stop", "Early stop", machine, figures, details)
 
 
 if __name__ == "__main__":

@@ -403,10 +403,8 @@ def main() -> None:
             f"master's serial work ({share:.1%}).")
     details = {"readme_note": note, "scaling": scale, "n2_eval_time_slowdown": slowdown,
                "dispatch": disp, "master_work": masters, "on_paper": paper,
-               "method": __doc__.split("\n\n", 1)[1].rsplit("\n\n", 1)[0]}
-    path = benchlib.write_result("parallel", "Parallel", machine, figures, details)
-    print(f"wrote {path}", file=sys.stderr)
-    benchlib.print_figures(figures)
+               "method": benchlib.method(__doc__)}
+    benchlib.finish("parallel", "Parallel", machine, figures, details)
 
 
 if __name__ == "__main__":

@@ -290,11 +290,9 @@ def main() -> None:
                 + "; ".join(parts) + ".")
     details = {"steps": args.steps, "reps": args.reps, "creatures": results,
                "readme_note": note,
-               "method": __doc__.split("\n\n", 1)[1].rsplit("\n\n", 1)[0]}
-    path = benchlib.write_result("sim_efficiency", "Simulation efficiency", machine, figures,
+               "method": benchlib.method(__doc__)}
+    benchlib.finish("sim_efficiency", "Simulation efficiency", machine, figures,
                                  details)
-    print(f"wrote {path}", file=sys.stderr)
-    benchlib.print_figures(figures)
 
 
 if __name__ == "__main__":

@@ -176,10 +176,8 @@ def main() -> None:
     figures = [figure_of(label, r) for label, r in results.items()]
     details = {"runs": results, "paper_wall_s": PAPER_WALL_S, "paper_cores": PAPER_CORES,
                "test_seconds": TEST_S,
-               "method": __doc__.split("\n\n", 1)[1].rsplit("\n\n", 1)[0]}
-    path = benchlib.write_result("time_to_gait", "Time to gait", machine, figures, details)
-    print(f"wrote {path}", file=sys.stderr)
-    benchlib.print_figures(figures)
+               "method": benchlib.method(__doc__)}
+    benchlib.finish("time_to_gait", "Time to gait", machine, figures, details)
 
 
 if __name__ == "__main__":

@@ -94,11 +94,9 @@ def main() -> None:
                "arms": arms, "ratio_end_to_end": e2e, "ratio_steady_state": steady,
                "same_first_population": same_first, "same_costs_all_generations":
                same_all_costs, "same_populations_all_generations": same_all_genomes,
-               "method": __doc__.split("\n\n", 1)[1].rsplit("\n\n", 1)[0]}
-    path = benchlib.write_result("vs_evalparallel", "Against pycma EvalParallel2", machine,
+               "method": benchlib.method(__doc__)}
+    benchlib.finish("vs_evalparallel", "Against pycma EvalParallel2", machine,
                                  figures, details)
-    print(f"wrote {path}", file=sys.stderr)
-    benchlib.print_figures(figures)
 
 
 if __name__ == "__main__":

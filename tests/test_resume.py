@@ -46,6 +46,24 @@ def wait_for_generations(path, n, proc, timeout=120):
     raise AssertionError(f"{path} did not reach {n} generations")
 
 
+def killed_after(path, generations):
+    """Start a run and kill -9 the launcher and every rank once it logged `generations`
+    (0: about 1.5 s in, during start-up or the first generation)."""
+    proc = start(path)
+    if generations:
+        wait_for_generations(path, generations, proc)
+    else:
+        time.sleep(1.5)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+
+
+def resume_matches(reference, path, ranks):
+    proc = run_cli([f"resume={path}"], ranks=ranks)
+    assert proc.returncode == 0, proc.stderr
+    assert_same_as(reference, path)
+
+
 def assert_same_as(reference, path):
     with open_run(path) as run:
         assert run.status == "finished"
@@ -59,19 +77,13 @@ def assert_same_as(reference, path):
 def test_kill_minus_nine_of_every_rank_then_resume_is_bitwise_identical(
         tmp_path, uninterrupted, after_generations):
     path = tmp_path / "run.h5"
-    proc = start(path)
-    if after_generations:
-        wait_for_generations(path, after_generations, proc)
-    else:
-        time.sleep(1.5)  # somewhere during start-up or the first generation
-    os.killpg(proc.pid, signal.SIGKILL)  # launcher and every rank at once
-    proc.wait(timeout=30)
+    killed_after(path, after_generations)
     if not path.exists():  # killed before the file was created: start again
         proc = run_cli([*BUDGET, f"run.path={path}"], ranks=2)
+        assert proc.returncode == 0, proc.stderr
+        assert_same_as(uninterrupted, path)
     else:
-        proc = run_cli([f"resume={path}"], ranks=2)
-    assert proc.returncode == 0, proc.stderr
-    assert_same_as(uninterrupted, path)
+        resume_matches(uninterrupted, path, ranks=2)
 
 
 def test_sigterm_stops_cleanly_with_code_75_and_resumes(tmp_path, uninterrupted):
@@ -84,17 +96,12 @@ def test_sigterm_stops_cleanly_with_code_75_and_resumes(tmp_path, uninterrupted)
     assert f"resume={path}" in out + err
     with open_run(path) as run:
         assert run.status == "interrupted" and run.n_generations < 8
-    proc = run_cli([f"resume={path}"], ranks=3)  # another number of ranks is fine
-    assert proc.returncode == 0, proc.stderr
-    assert_same_as(uninterrupted, path)
+    resume_matches(uninterrupted, path, ranks=3)  # another number of ranks is fine
 
 
 def test_resume_refuses_a_changed_problem(tmp_path, uninterrupted):
     path = tmp_path / "run.h5"
-    proc = start(path)
-    wait_for_generations(path, 1, proc)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait(timeout=30)
+    killed_after(path, 1)
     for override in ("creature=hexapod", "sharing=mirrored", "seed=5"):
         refused = run_cli([f"resume={path}", override], timeout=60)
         assert refused.returncode == 2
