@@ -35,10 +35,10 @@ def reference_ctrl(params: NDArray[np.float64], *, n_steps: int, timestep: float
                    ctrl_range: NDArray[np.float64]) -> NDArray[np.float64]:
     """(T, nu) servo targets of joint params (J, 5) (a, omega, theta, lambda, center) at
     t = k timestep, k < n_steps: center + f(t), clipped to each actuator's ctrlrange (rad)."""
-    t = np.arange(n_steps) * timestep
-    f = signals.evaluate(params[:, :4], t, signal)
-    target = params[:, 4] + f
-    return np.clip(target[:, actuator_joint], ctrl_range[:, 0], ctrl_range[:, 1])
+    per_actuator = params[actuator_joint]
+    return signals.targets(per_actuator[:, :4], np.arange(n_steps) * timestep, signal,
+                           center=per_actuator[:, 4], lower=ctrl_range[:, 0],
+                           upper=ctrl_range[:, 1])
 
 
 def fall_rule(cfg: Config, body: Body) -> FallRule:
@@ -139,7 +139,7 @@ class GaitReport:
     early_stop: bool
     distance_m: float  # forward (+x) root displacement
     drift_m: float  # sideways (+y) root displacement
-    speed_m_s: float  # distance / simulated time
+    speed_m_s: float  # distance / time until the end (the fall, if it fell)
     body_length_m: float
     speed_bl_s: float  # body lengths per second
     drift_ratio: float | None  # |drift| / distance; None when distance <= 0
@@ -166,12 +166,6 @@ class GaitReport:
         return {**asdict(self), "passed": self.passed}
 
 
-def yaw_deg(states: NDArray[np.float64], root_qposadr: int) -> NDArray[np.float64]:
-    """(S,) unwrapped heading of the root's x axis about world z, degrees, per state row."""
-    w, x, y, z = (states[:, 1 + root_qposadr + 3 + i] for i in range(4))
-    return np.degrees(np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))))
-
-
 def run_test(run: Run, cand: Candidate, *, seconds: float = DEFAULT_TEST_S,
              thresholds: Thresholds = Thresholds(), early_stop: bool | None = None,
              progress: bool = True) -> GaitReport:
@@ -180,15 +174,13 @@ def run_test(run: Run, cand: Candidate, *, seconds: float = DEFAULT_TEST_S,
     rep = replay(run, cand, seconds=seconds, early_stop=early_stop, progress=progress, cfg=cfg)
     ep, body = rep.episode, rep.body
     simulated = ep.simulated
-    speed = ep.distance / simulated if simulated > 0 else 0.0
+    ended = ep.fall_time  # the episode's end: the fall, the divergence, or the planned length
+    speed = ep.distance / ended if ended > 0 else 0.0
     forward = ep.distance > 0
     if ep.diverged:
         yaw_change = max_yaw = None
-    else:  # the heading of a fallen body is meaningless: up to the fall
-        upright = rep.states[:round(ep.fall_time / rep.timestep) + 1] if ep.fell else rep.states
-        yaw = yaw_deg(upright, body.root_qposadr)
-        yaw_change = float(yaw[-1] - yaw[0])
-        max_yaw = float(np.abs(yaw - yaw[0]).max())
+    else:  # until the end: the heading of a fallen body is meaningless
+        yaw_change, max_yaw = math.degrees(ep.heading), math.degrees(ep.max_yaw)
     drift_ratio = abs(ep.drift) / ep.distance if forward else None
     cot = ep.work / (body.mass * GRAVITY * ep.distance) if forward else None
     speed_bl = speed / body.body_length

@@ -8,8 +8,9 @@ evaluated by two Evaluators built from the same config but for sim.early_stop, i
 (gen 1 on, gen 1 off, gen 2 on, ...), for several rounds. Figure: median over rounds of the
 ratio of evaluations per CPU-second (on / off); the wall-time ratio is in the JSON.
 
-Early stop changes the costs of fallen candidates (their distance is taken at the stop, the
-fall term is the same), so the JSON also says how many costs and CMA-ES rankings differ.
+An episode ends at the first fall whether or not the stepping stops there, so early stop must
+not change a single cost: the JSON says how many costs and CMA-ES rankings differ (expected:
+none).
 
     python bench/early_stop.py [--generations 4] [--rounds 3]
 """
@@ -88,12 +89,11 @@ def main() -> None:
              f"{fell.mean():.0%} fall), each evaluated by both evaluators in turn; median of "
              f"{args.rounds} rounds, CPU time (wall-time ratio {wall_ratio['median']:.2f})"))]
     differ = int(np.sum(costs_on != costs_off))
-    note = (f"Early stop is not only faster: it changes the cost of a fallen candidate (its "
-            f"distance is taken at the stop), so {differ} of the {n_candidates} costs differ "
-            f"(all of fallen candidates: {bool(np.all((costs_on != costs_off) <= fell))}) and "
-            f"CMA-ES ranks {sum(not s for s in same_ranking)} of {len(same_ranking)} "
-            "populations differently: sim.early_stop changes the optimisation, not just its "
-            "speed.")
+    note = (f"Early stop only saves time: an episode ends at the first fall either way, so "
+            f"{differ} of the {n_candidates} costs differ (bitwise) and CMA-ES ranks "
+            f"{sum(not s for s in same_ranking)} of {len(same_ranking)} populations "
+            f"differently with it off ({fell.mean():.0%} of these candidates fall; "
+            f"sim.check_interval {cfg.sim.check_interval} s).")
     details = {
         "readme_note": note,
         "config_overrides": args.overrides, "generations": args.generations,
@@ -105,7 +105,6 @@ def main() -> None:
         "evals_per_cpu_s": {arm: n_candidates / benchlib.median(seconds[arm]["cpu"])
                             for arm in seconds},
         "costs_differ": int(np.sum(costs_on != costs_off)),
-        "costs_differ_only_where_fallen": bool(np.all((costs_on != costs_off) <= fell)),
         "same_cma_ranking_per_generation": same_ranking,
         "method": benchlib.method(__doc__),
     }

@@ -5,6 +5,7 @@ and README's results table (between <!-- results:start --> and <!-- results:end 
     python bench/gaits.py                       # 3 creatures x 2 sharing modes x seeds 0..4
     python bench/gaits.py --creatures quadruped --sharing mirrored --seeds 0 --generations 5
     python bench/gaits.py --table-only          # README's table from bench/results/gaits.json
+    python bench/gaits.py --section byo --creatures tests/data/ant_like.xml,...  # MJCF files
 
 Benchmark-class: the full grid takes about half an hour on a 2-core machine. A tiny version
 runs in tests/test_gaits_smoke.py.
@@ -27,13 +28,22 @@ BIN = Path(sys.executable).parent
 RESULTS = ROOT / "bench" / "results" / "gaits.json"
 
 
+def creature_overrides(creature: str) -> list[str]:
+    """`creature=NAME`, or for an MJCF file (a path ending in .xml) bring-your-own mode."""
+    if creature.endswith(".xml"):
+        return ["creature=mjcf", f"creature.path={Path(creature).resolve()}"]
+    return [f"creature={creature}"]
+
+
 def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
                    extra: list[str]) -> dict:
-    """One run and its 60 s test: the test's JSON plus learning wall time (s)."""
-    path = folder / f"{creature}-{sharing}-seed{seed}.h5"
+    """One run and its 60 s test: the test's JSON plus learning wall time (s). `creature` is
+    a built-in's name or an MJCF file."""
+    label = Path(creature).name if creature.endswith(".xml") else creature
+    path = folder / f"{Path(label).stem}-{sharing}-seed{seed}.h5"
     started = time.perf_counter()
     learn = subprocess.run(
-        [str(BIN / "mpirun"), "-n", "2", str(BIN / "evogen-dist"), f"creature={creature}",
+        [str(BIN / "mpirun"), "-n", "2", str(BIN / "evogen-dist"), *creature_overrides(creature),
          f"sharing={sharing}", f"seed={seed}", f"run.path={path}", *extra],
         capture_output=True, text=True, cwd=folder)
     learn_s = time.perf_counter() - started
@@ -46,7 +56,7 @@ def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
         raise RuntimeError(f"{path.name}: evogen-analyze test exited {test.returncode}: "
                            f"{test.stderr.strip()}")
     report = json.loads(test.stdout)
-    return {"creature": creature, "sharing": sharing, "seed": seed, "learn_s": learn_s,
+    return {"creature": label, "sharing": sharing, "seed": seed, "learn_s": learn_s,
             **{k: report[k] for k in ("speed_bl_s", "speed_m_s", "fell", "fall_time_s",
                                       "drift_ratio", "max_abs_yaw_deg", "cost_of_transport",
                                       "passed", "checks")}}
@@ -56,11 +66,12 @@ def _number(value: float | None, digits: int = 2) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
-def save(path: Path, rows: list[dict], extra: list[str]) -> None:
+def save(path: Path, rows: list[dict], extra: list[str], command: str) -> None:
     """The rows so far, so that an interrupted grid keeps what it measured."""
     path.parent.mkdir(parents=True, exist_ok=True)
     when = datetime.now(timezone.utc).strftime("%Y-%m-%d")
-    path.write_text(json.dumps({"date": when, "overrides": extra, "rows": rows}, indent=1))
+    path.write_text(json.dumps({"date": when, "overrides": extra, "command": command,
+                                "rows": rows}, indent=1))
 
 
 def table(rows: list[dict]) -> str:
@@ -92,19 +103,31 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_readme(rows: list[dict], extra: list[str], when: str) -> None:
+SECTIONS = {  # README section: (marker, heading, how a row's run is started)
+    "results": ("results", "Gaits with the defaults",
+                "`mpirun -n 2 evogen-dist creature=C sharing=S seed=K`"),
+    "byo": ("byo", "Bring-your-own creatures: MJCF files written by others",
+            "`mpirun -n 2 evogen-dist creature=mjcf creature.path=FILE sharing=S seed=K`, "
+            "FILE one of the foreign-style files in [tests/data](tests/data)"),
+}
+
+
+def write_readme(rows: list[dict], extra: list[str], when: str, section: str,
+                 command: str) -> None:
+    marker, heading, how = SECTIONS[section]
     readme = ROOT / "README.md"
     text = readme.read_text()
-    start, end = "<!-- results:start -->", "<!-- results:end -->"
+    start, end = f"<!-- {marker}:start -->", f"<!-- {marker}:end -->"
     budget = " ".join(extra) if extra else "the defaults"
-    section = (
-        f"{start}\n## Gaits with the defaults\n\n"
-        f"Each row: `mpirun -n 2 evogen-dist creature=C sharing=S seed=K` ({budget}) on a "
-        f"2-core machine, then `evogen-analyze test RUN.h5 --seconds 60` (pass: no fall, at "
-        f"least 1 body length/s, sideways drift <= 0.25 of the distance, yaw within 45°). "
-        f"Means ± std over seeds; made by `python bench/gaits.py` on {when}.\n\n"
-        f"{table(rows)}\n{end}")
-    readme.write_text(text[:text.index(start)] + section + text[text.index(end) + len(end):])
+    block = (
+        f"{start}\n## {heading}\n\n"
+        f"Each row: {how} ({budget}) on a 2-core machine, then `evogen-analyze test RUN.h5 "
+        f"--seconds 60` (pass: no fall, at least 1 body length/s, sideways drift <= 0.25 of "
+        f"the distance, yaw within 45°). Means ± std over seeds; made by `{command}` on "
+        f"{when}.\n\n{table(rows)}\n{end}")
+    if start not in text:
+        raise SystemExit(f"README.md: no {start} ... {end} section to write the table into")
+    readme.write_text(text[:text.index(start)] + block + text[text.index(end) + len(end):])
 
 
 def main() -> None:
@@ -114,15 +137,23 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1,2,3,4")
     parser.add_argument("--generations", type=int, default=None,
                         help="optimizer.max_generations (default: the config's)")
-    parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--out", type=Path, default=None,
+                        help="rows JSON (default: bench/results/gaits.json, or gaits_byo.json "
+                             "with --section byo)")
+    parser.add_argument("--section", choices=sorted(SECTIONS), default="results",
+                        help="README table to write: the built-ins, or bring-your-own MJCF")
     parser.add_argument("--no-readme", action="store_true")
     parser.add_argument("--table-only", action="store_true",
                         help="only rewrite README's table from the rows already in --out")
     args = parser.parse_args()
+    out = args.out or RESULTS.with_name("gaits.json" if args.section == "results"
+                                        else f"gaits_{args.section}.json")
+    command = " ".join(["python bench/gaits.py", *sys.argv[1:]])
     extra = [f"optimizer.max_generations={args.generations}"] if args.generations else []
     if args.table_only:
-        saved = json.loads(args.out.read_text())
-        write_readme(saved["rows"], saved["overrides"], saved["date"])
+        saved = json.loads(out.read_text())
+        write_readme(saved["rows"], saved["overrides"], saved["date"], args.section,
+                     saved.get("command", "python bench/gaits.py"))
         print(table(saved["rows"]))
         return
     rows = []
@@ -133,7 +164,7 @@ def main() -> None:
         for creature, sharing, seed in grid:
             row = learn_and_test(creature, sharing, seed, Path(folder), extra)
             rows.append(row)
-            save(args.out, rows, extra)
+            save(out, rows, extra, command)
             print(f"{creature:10s} {sharing:9s} seed {seed}: "
                   f"{'PASS' if row['passed'] else 'fail'}  "
                   f"{_number(row['speed_bl_s'])} BL/s, fell {row['fell']}, "
@@ -141,7 +172,8 @@ def main() -> None:
                   f"yaw {_number(row['max_abs_yaw_deg'], 0)} deg, learned in "
                   f"{row['learn_s']:.0f} s", flush=True)
     if not args.no_readme:
-        write_readme(rows, extra, datetime.now(timezone.utc).strftime("%Y-%m-%d"))
+        write_readme(rows, extra, datetime.now(timezone.utc).strftime("%Y-%m-%d"),
+                     args.section, command)
     print(table(rows))
 
 

@@ -1,28 +1,29 @@
 """Simulation efficiency: physics steps/s of our episode evaluation vs raw MuJoCo stepping.
 
 Per creature, on the one compiled model of an Evaluator (the model a rank uses), from the same
-initial state (the episode's start state), two physics cases:
+initial state (the episode's start state), for what a rank evaluates each generation, its
+share of the population (P = popsize / 2 candidates, as under `mpirun -n 2`), two physics
+cases:
 
-- stand: our `Evaluator.evaluate` on a zero-magnitude genome (every a = 0: the servos hold the
-  standing pose) vs raw `mujoco.mj_step(m, d, nstep=T)` with ctrl = the standing targets held.
-  The controls are constant, so both are exactly the same physics.
-- walk: our `Evaluator.evaluate` on a moving genome (of the first CMA-ES population at the
-  defaults, the one that walks farthest without falling) vs raw stepping of the same (T, nu)
-  control sequence with one `mujoco.rollout` call (Rollout(nthread=0), preallocated outputs,
-  skip_checks): the fastest open-loop stepping MuJoCo offers for per-step controls.
+- stand: our `Evaluator.evaluate` of P zero-magnitude genomes (every a = 0: the servos hold
+  the standing pose) vs P times raw `mujoco.mj_step(m, d, nstep=T)` with ctrl = the standing
+  targets held. The controls are constant, so both are exactly the same physics.
+- walk: our `Evaluator.evaluate` of P moving genomes (those of the first CMA-ES population at
+  the defaults that do not fall, repeated up to P) vs raw stepping of the same P (T, nu)
+  control sequences, one `mujoco.rollout` call each (Rollout(nthread=0), preallocated
+  outputs, skip_checks): the fastest open-loop stepping MuJoCo offers for per-step controls.
 
-"Ours" is the whole evaluation of one candidate: genome -> signals -> targets, the chunked
-rollout with fall checks between chunks, the episode summary and the cost. Both sides step the
-same number of steps (the genomes do not fall, so early stop never cuts ours short; checked),
-and the final states are compared bitwise. Figure: median over interleaved repetitions of
-t_raw / t_ours, i.e. our steps/s as a fraction of raw steps/s, with t the CPU time of the
-benchmark thread (the wall-time ratio, which on a shared machine also counts the time other
-tenants held the core, is in the JSON beside it). Then, without the interleaving, our
-evaluation is timed once more per section (targets, rollout calls, divergence and fall checks
-between chunks, episode summary, rest) with the involuntary context switches per episode:
-where the overhead is.
+"Ours" is the whole evaluation: genomes -> signals -> targets, the chunked rollouts with fall
+checks between chunks, the episode summaries and the costs. Both sides step the same number of
+steps (the genomes do not fall, so early stop never cuts ours short; checked), and the final
+states are compared bitwise. Figure: median over interleaved repetitions of t_raw / t_ours,
+i.e. our steps/s as a fraction of raw steps/s, with t the CPU time of the benchmark thread
+(the wall-time ratio, which on a shared machine also counts the time other tenants held the
+core, is in the JSON beside it). Then, without the interleaving, our evaluation is timed once
+more per section (targets, rollout calls, checks between chunks, episode summary, rest) with
+the involuntary context switches per episode: where the overhead is.
 
-    python bench/sim_efficiency.py [--steps 1000] [--reps 40]
+    python bench/sim_efficiency.py [--steps 1000] [--reps 15]
 """
 
 from __future__ import annotations
@@ -43,18 +44,19 @@ GOAL = 0.95
 FULLPHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
-def standing_genome(ev) -> np.ndarray:
-    """(D,) every magnitude a at 0 (the lower end of its interval), the rest mid-interval."""
+def standing_genomes(ev, share: int) -> np.ndarray:
+    """(P, D) every magnitude a at 0 (the lower end of its interval), the rest mid-interval."""
     names = ev.genome_map.names
     genome = np.array([0.0 if n.endswith(".a") else 0.5 for n in names])
     a = ev.joint_params(genome)[:, 0]
     if np.any(a != 0):
         raise RuntimeError(f"standing genome: expected a = 0 everywhere, got {a}")
-    return genome
+    return np.tile(genome, (share, 1))
 
 
-def walking_genome(ev, overrides: list[str]) -> tuple[np.ndarray, dict]:
-    """(D,) the first default CMA-ES population's candidate that goes farthest without falling."""
+def walking_genomes(ev, overrides: list[str], share: int) -> tuple[np.ndarray, dict]:
+    """(P, D) the first default CMA-ES population's candidates that do not fall, repeated
+    up to P."""
     from evogen_dist.driver import make_es
 
     cfg = benchlib.compose_config(*overrides)
@@ -63,11 +65,12 @@ def walking_genome(ev, overrides: list[str]) -> tuple[np.ndarray, dict]:
     result = ev.evaluate(population)
     upright = np.flatnonzero(~result.fell & ~result.diverged)
     if upright.size == 0:
-        raise RuntimeError("walking genome: every candidate of the first population fell")
-    i = int(upright[np.argmax(result.distance[upright])])
-    return population[i], {"generation": 0, "index": i, "distance_m": float(result.distance[i]),
-                           "upright_in_population": int(upright.size),
-                           "population": len(population)}
+        raise RuntimeError("walking genomes: every candidate of the first population fell")
+    chosen = np.resize(upright, share)
+    return population[chosen], {
+        "generation": 0, "indices": chosen.tolist(),
+        "distance_m": result.distance[chosen].tolist(),
+        "upright_in_population": int(upright.size), "population": len(population)}
 
 
 class _Timed:
@@ -97,11 +100,11 @@ def breakdown(ev, batch: np.ndarray, raw, *, reps: int) -> dict[str, float]:
     by wrapping the Simulator's and Evaluator's own calls (instance attributes shadow the
     methods; nothing in evogen_dist is changed), interleaved with `raw()`, whose median is
     "raw". "rest" is the evaluation minus the sections: Python bookkeeping, run() set-up, cost
-    terms, and the wrappers' own clock reads (about 2 us each, some 40 per episode)."""
+    terms, and the wrappers' own clock reads (about 2 us each)."""
     sim = ev.simulators[0]
     engine = sim._engine
-    wanted = {"targets": (ev, "targets"), "diverged checks": (sim, "_diverged"),
-              "fall checks": (sim, "_fallen"), "summary": (sim, "_summarise")}
+    wanted = {"targets": (ev, "targets"), "divergence checks": (sim, "_diverged_at"),
+              "fall checks": (sim, "_fallen_at"), "summary": (sim, "_summarise")}
     wrapped = {k: _Timed(getattr(obj, name)) for k, (obj, name) in wanted.items()
                if hasattr(obj, name)}  # a section the code no longer has is left out
     for k, w in wrapped.items():
@@ -141,40 +144,41 @@ def breakdown(ev, batch: np.ndarray, raw, *, reps: int) -> dict[str, float]:
 
 
 def held_stepping(model, data, start: np.ndarray, held: np.ndarray, steps: int):
-    """(raw, final): raw() steps `steps` from start (nstate,) with ctrl = held (nu,) by one
-    mj_step(m, d, nstep=steps); final() is the state (nstate,) after the last raw()."""
+    """(raw, final): raw() steps `steps` from start (nstate,) with ctrl = held[p] (nu,) by one
+    mj_step(m, d, nstep=steps) for each p of held (P, nu); final() is the state (P, nstate)
+    after each."""
+    finals = np.empty((len(held), mujoco.mj_stateSize(model, FULLPHYSICS)))
 
     def raw() -> None:
-        mujoco.mj_resetData(model, data)
-        mujoco.mj_setState(model, data, start, FULLPHYSICS)
-        data.ctrl[:] = held
-        mujoco.mj_step(model, data, nstep=steps)
+        for p, row in enumerate(held):
+            mujoco.mj_resetData(model, data)
+            mujoco.mj_setState(model, data, start, FULLPHYSICS)
+            data.ctrl[:] = row
+            mujoco.mj_step(model, data, nstep=steps)
+            mujoco.mj_getState(model, data, finals[p], FULLPHYSICS)
 
-    def final() -> np.ndarray:
-        state = np.empty(mujoco.mj_stateSize(model, FULLPHYSICS))
-        mujoco.mj_getState(model, data, state, FULLPHYSICS)
-        return state
-
-    return raw, final
+    return raw, lambda: finals.copy()
 
 
-def one_rollout(model, data, start: np.ndarray, ctrl: np.ndarray):
-    """(raw, final): raw() steps ctrl (T, nu) from start (nstate,) with one mujoco.rollout
-    call (preallocated outputs, skip_checks); final() is the state (nstate,) after the last."""
-    steps = ctrl.shape[0]
+def one_rollout(model, data, start: np.ndarray, ctrls: np.ndarray):
+    """(raw, final): raw() steps each of ctrls (P, T, nu) from start (nstate,) with one
+    mujoco.rollout call (preallocated outputs, skip_checks); final() is the state (P, nstate)
+    after each."""
+    share, steps = ctrls.shape[:2]
     engine = mj_rollout.Rollout(nthread=0)
-    state_out = np.empty((1, steps, len(start)))
+    state_out = np.empty((share, 1, steps, len(start)))
     sensor_out = np.empty((1, steps, model.nsensordata))
     start_row = start.reshape(1, -1).copy()
     warm = np.zeros((1, model.nv))
-    control = np.ascontiguousarray(ctrl).reshape(1, steps, -1)
+    controls = [np.ascontiguousarray(c).reshape(1, steps, -1) for c in ctrls]
 
     def raw() -> None:
-        mujoco.mj_resetData(model, data)
-        engine.rollout([model], [data], start_row, control, skip_checks=True, nstep=steps,
-                       initial_warmstart=warm, state=state_out, sensordata=sensor_out)
+        for p, control in enumerate(controls):
+            mujoco.mj_resetData(model, data)
+            engine.rollout([model], [data], start_row, control, skip_checks=True, nstep=steps,
+                           initial_warmstart=warm, state=state_out[p], sensordata=sensor_out)
 
-    return raw, lambda: state_out[0, -1].copy()
+    return raw, lambda: state_out[:, 0, -1].copy()
 
 
 def bench_creature(creature: str, steps: int, reps: int) -> dict:
@@ -182,6 +186,7 @@ def bench_creature(creature: str, steps: int, reps: int) -> dict:
     probe = benchlib.compose_config(*overrides)
     duration = steps * probe.sim.timestep
     overrides.append(f"sim.duration={duration!r}")
+    share = probe.optimizer.popsize // 2
     ev = benchlib.evaluator(*overrides)
     if ev.n_steps != steps or len(ev.episodes) != 1:
         raise RuntimeError(f"expected one {steps}-step episode, got {ev.n_steps} steps")
@@ -190,32 +195,35 @@ def bench_creature(creature: str, steps: int, reps: int) -> dict:
     raw_data = mujoco.MjData(model)
     nstate = sim.nstate
 
-    stand = standing_genome(ev)
-    walk, walk_info = walking_genome(ev, overrides)
+    walk, walk_info = walking_genomes(ev, overrides, share)
     out: dict = {"steps": steps, "timestep_s": model.opt.timestep, "nq": model.nq,
                  "nv": model.nv, "nu": model.nu, "genome_size": ev.genome_map.size,
-                 "walking_genome": walk_info, "cases": {}}
+                 "share": share, "walking_genomes": walk_info, "cases": {}}
 
-    for case, genome in (("stand", stand), ("walk", walk)):
-        ctrl = ev.targets(genome, steps)
-        check = ev.evaluate(genome[None])
-        if check.fell[0] or check.diverged[0]:
-            raise RuntimeError(f"{creature} {case}: the genome falls; steps would differ")
-        ours_states = np.empty((steps, nstate))
-        episode = sim.run(start, ctrl, states=ours_states)
-        if round(episode.simulated / model.opt.timestep) != steps:
-            raise RuntimeError(f"{creature} {case}: ours simulated {episode.simulated} s")
+    for case, genomes in (("stand", standing_genomes(ev, share)), ("walk", walk)):
+        ctrls = ev.targets(genomes, steps)
+        check = ev.evaluate(genomes)
+        if check.fell.any() or check.diverged.any():
+            raise RuntimeError(f"{creature} {case}: a genome falls; steps would differ")
+        ours_finals = np.empty((share, nstate))
+        states = np.empty((steps, nstate))
+        for p, ctrl in enumerate(ctrls):
+            episode = sim.run(start, ctrl, states=states)
+            if round(episode.simulated / model.opt.timestep) != steps:
+                raise RuntimeError(f"{creature} {case}: ours simulated {episode.simulated} s")
+            ours_finals[p] = states[-1]
 
         if case == "stand":
-            if not np.all(ctrl == ctrl[0]):
+            if not np.all(ctrls == ctrls[0, 0]):
                 raise RuntimeError("stand: expected constant targets")
-            raw, raw_final = held_stepping(model, raw_data, start, ctrl[0].copy(), steps)
-            raw_how = "mj_step(m, d, nstep=T), ctrl = standing targets held"
+            raw, raw_final = held_stepping(model, raw_data, start, ctrls[:, 0].copy(), steps)
+            raw_how = "mj_step(m, d, nstep=T) per candidate, ctrl = standing targets held"
         else:
-            raw, raw_final = one_rollout(model, raw_data, start, ctrl)
-            raw_how = "one mujoco.rollout call over the whole (T, nu) control sequence"
+            raw, raw_final = one_rollout(model, raw_data, start, ctrls)
+            raw_how = ("one mujoco.rollout call per candidate over its whole (T, nu) control "
+                       "sequence")
         raw()
-        batch = genome[None].copy()
+        batch = genomes.copy()
 
         def ours(batch: np.ndarray = batch) -> None:
             ev.evaluate(batch)
@@ -224,32 +232,33 @@ def bench_creature(creature: str, steps: int, reps: int) -> dict:
         ratio = benchlib.paired_ratio(times["raw"]["cpu"], times["ours"]["cpu"])
         wall_ratio = benchlib.paired_ratio(times["raw"]["wall"], times["ours"]["wall"])
         switches = benchlib.involuntary_switches()
-        sections = breakdown(ev, batch, raw, reps=max(10, reps // 2))
-        switches = (benchlib.involuntary_switches() - switches) / max(10, reps // 2)
+        section_reps = max(5, reps // 2)
+        sections = breakdown(ev, batch, raw, reps=section_reps)
+        switches = (benchlib.involuntary_switches() - switches) / (section_reps * share)
         cpu_raw = benchlib.median(times["raw"]["cpu"])
         raw_beside = sections["raw"]
+        total_steps = steps * share
         out["cases"][case] = {
             "ratio_cpu": ratio,
             "ratio_wall": wall_ratio,
-            "ours_steps_per_s_cpu": steps / benchlib.median(times["ours"]["cpu"]),
-            "raw_steps_per_s_cpu": steps / cpu_raw,
-            "ours_steps_per_s_wall": steps / benchlib.median(times["ours"]["wall"]),
-            "raw_steps_per_s_wall": steps / benchlib.median(times["raw"]["wall"]),
+            "ours_steps_per_s_cpu": total_steps / benchlib.median(times["ours"]["cpu"]),
+            "raw_steps_per_s_cpu": total_steps / cpu_raw,
+            "ours_steps_per_s_wall": total_steps / benchlib.median(times["ours"]["wall"]),
+            "raw_steps_per_s_wall": total_steps / benchlib.median(times["raw"]["wall"]),
             "times_s": times,
-            "ours_sections_cpu_ms": {k: v * 1e3 for k, v in sections.items()},
+            "ours_sections_cpu_ms_per_episode": {k: v * 1e3 / share for k, v in sections.items()},
             "ours_sections_fraction_of_raw": {k: v / raw_beside for k, v in sections.items()},
             "involuntary_switches_per_episode": switches,
-            "final_state_bitwise_equal": bool(np.array_equal(ours_states[-1], raw_final())),
+            "final_state_bitwise_equal": bool(np.array_equal(ours_finals, raw_final())),
             "raw": raw_how,
-            "distance_m": episode.distance,
         }
         print(f"{creature:10s} {case:5s} ours/raw steps/s = {ratio['median']:.3f} CPU "
               f"(q25 {ratio['q25']:.3f}, q75 {ratio['q75']:.3f}), {wall_ratio['median']:.3f} "
-              f"wall; raw {steps / cpu_raw:.0f} steps/CPU-s; bitwise equal "
+              f"wall; raw {total_steps / cpu_raw:.0f} steps/CPU-s; bitwise equal "
               f"{out['cases'][case]['final_state_bitwise_equal']}; "
               f"{switches:.1f} involuntary switches/episode", file=sys.stderr)
         print("    ours per episode, CPU ms: " + ", ".join(
-            f"{k} {v * 1e3:.3f}" for k, v in sections.items()), file=sys.stderr)
+            f"{k} {v * 1e3 / share:.3f}" for k, v in sections.items()), file=sys.stderr)
     ev.close()
     return out
 
@@ -257,7 +266,7 @@ def bench_creature(creature: str, steps: int, reps: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=1000, help="physics steps per episode")
-    parser.add_argument("--reps", type=int, default=40, help="interleaved repetitions")
+    parser.add_argument("--reps", type=int, default=15, help="interleaved repetitions")
     parser.add_argument("--creatures", nargs="+", default=list(CREATURES), choices=CREATURES)
     args = parser.parse_args()
     machine = benchlib.machine_info()
@@ -271,7 +280,8 @@ def main() -> None:
                 f"sim efficiency, {creature}, {case}, {args.steps} steps", value,
                 unit="x raw MuJoCo steps/s", goal=f">= {GOAL}" if goal else None,
                 met=value >= GOAL if goal else None,
-                how=(f"Evaluator.evaluate of one genome vs {r['raw']}; same model and start "
+                how=(f"Evaluator.evaluate of a rank's share ({res['share']} genomes) vs "
+                     f"{r['raw']}; same model and start "
                      f"state, final state bitwise equal: {r['final_state_bitwise_equal']}; "
                      f"median of {r['ratio_cpu']['n']} interleaved pairs, CPU time "
                      f"(wall-time ratio {r['ratio_wall']['median']:.3f}; "

@@ -111,16 +111,16 @@ class CostConfig:
 class SimConfig:
     """Physics and episodes."""
 
-    timestep: float = 0.002  # s, implicitfast integrator
+    timestep: float = 0.004  # s, implicitfast integrator (the servos stand still up to 10 ms)
     duration: float = 4.0  # s, the learning episode
     early_stop: bool = True  # stop an episode once the creature has fallen
-    check_interval: float = 0.25  # s between fall checks (chunk of the rollout)
+    check_interval: float = 0.5  # s per rollout chunk: fall checks between (speed only)
     threads: int = 1  # threads per rank for the rank's share of candidates
     # Robustness (beyond the paper): also score on shorter episodes and on perturbed starts
     # and take the worst (or mean) cost. The perturbations are fixed by perturbation_seed,
     # so evaluation stays a pure function of the genome.
     extra_durations: List[float] = field(default_factory=list)  # s
-    perturbations: int = 0  # number of perturbed starts beside the nominal one
+    perturbations: int = 2  # number of perturbed starts beside the nominal one
     perturbation_scale: float = 0.3  # std of the start joint velocities, rad/s
     perturbation_seed: int = 1
     aggregate: str = "worst"  # worst | mean

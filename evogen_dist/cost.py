@@ -1,6 +1,6 @@
 """Episode summaries -> cost terms: Eq. 5 of the paper plus energy, speed and drift. Pure.
 
-    C = w_d / max(d, d_min) + w_j j + w_b b + w_e CoT + w_v |v - v*| + w_y |y| + w_psi |psi|
+    C = w_d / max(d, d_min) + w_j j + w_b b + w_e CoT + w_v |v - v*| + w_y |y| + w_psi psi
 
 d: forward displacement of the root along +x (m) during the episode, floored at d_min so that
    standing still or walking backwards costs w_d / d_min, large but finite.
@@ -10,7 +10,8 @@ b: fall indicator, graded by time: 1 - t_fall / (2 T) if the creature fell at t_
 CoT: cost of transport W / (m g max(d, d_min)), W the actuators' absolute mechanical work (J).
 v: mean forward speed d / T (m/s); v* the configured target speed.
 y: sideways drift of the root (m).
-psi: change of heading, the root's yaw (rad, wrapped to [-pi, pi]).
+psi: the largest change of heading, max over t of |yaw(t) - yaw(0)| of the root (rad,
+   unwrapped: a full circle costs 2 pi), what the 60 s test's heading check measures.
 A diverged simulation gets only the `failure` term, `cost.failure_cost`.
 """
 
@@ -42,10 +43,10 @@ def episode_terms(episode: Episode, *, duration: float, standing_height: float, 
         cost.w_distance / d,
         cost.w_jump * rise,
         cost.w_fall * fall,
-        cost.w_energy * episode.work / (mass * GRAVITY * d),
+        cost.w_energy * episode.work / (mass * GRAVITY * d) if cost.w_energy else 0.0,
         cost.w_speed * speed_error,
         cost.w_drift * abs(episode.drift),
-        cost.w_heading * abs(np.angle(np.exp(1j * episode.heading))),
+        cost.w_heading * episode.max_yaw,
         0.0,
     )
     return terms
@@ -53,6 +54,8 @@ def episode_terms(episode: Episode, *, duration: float, standing_height: float, 
 
 def aggregate(terms: NDArray, how: str) -> NDArray:
     """Episode terms (E, K) -> candidate terms (K,): the worst episode's, or the mean."""
+    if len(terms) == 1:
+        return terms[0]
     if how == "worst":
         return terms[int(np.argmax(terms.sum(axis=1)))]
     return terms.mean(axis=0)

@@ -23,6 +23,8 @@ from evogen_dist.creatures import Creature
 from evogen_dist.rollout import FallRule, Simulator
 from evogen_dist.sharing import GenomeMap, build_genome_map
 
+TARGETS_BATCH = 16  # candidates whose targets are computed together (memory: 16 T nu floats)
+
 # A diverged episode is data; MuJoCo's own printed warning would be stray output on every rank.
 mujoco.set_mju_user_warning(lambda message: None)
 
@@ -76,7 +78,7 @@ class Evaluator:
         self.simulators = [
             Simulator(self.model if i == 0 else creature.model(),
                       root_qposadr=creature.root_qposadr, fall=fall, check_steps=check_steps,
-                      early_stop=cfg.sim.early_stop)
+                      early_stop=cfg.sim.early_stop, work=cfg.cost.w_energy != 0)
             for i in range(cfg.sim.threads)
         ]
         self.n_steps = max(1, round(cfg.sim.duration / dt))
@@ -110,12 +112,14 @@ class Evaluator:
         """(D,) genome -> (J, 4) a, omega, theta, lambda."""
         return self.genome_map.to_params(genome)
 
-    def targets(self, genome: NDArray, n_steps: int | None = None) -> NDArray:
-        """(D,) genome -> (T, nu) actuator targets: center + f(t), clipped to the joint range."""
+    def targets(self, genomes: NDArray, n_steps: int | None = None) -> NDArray:
+        """(..., D) genomes -> (..., T, nu) actuator targets: center + f(t), clipped to the
+        joint range."""
         n = len(self.times) if n_steps is None else n_steps
-        f = signals.evaluate(self.joint_params(genome), self.times[:n], self.cfg.signal)
-        lo, hi = self.creature.joint_range.T
-        return np.clip(self.creature.center + f, lo, hi)
+        c = self.creature
+        return signals.targets(self.joint_params(genomes), self.times[:n], self.cfg.signal,
+                               center=c.center, lower=c.joint_range[:, 0],
+                               upper=c.joint_range[:, 1])
 
     def evaluate(self, genomes: NDArray) -> Evaluation:
         """(P, D) genomes -> Evaluation of P candidates."""
@@ -137,10 +141,13 @@ class Evaluator:
         diverged, fell = np.zeros(n, bool), np.zeros(n, bool)
         distance, seconds = np.empty(n), np.empty(n)
         c = self.creature
+        ctrls = None
         for i, genome in enumerate(genomes):
             start = time.perf_counter()
             try:
-                ctrl = self.targets(genome)
+                if i % TARGETS_BATCH == 0:  # one numpy pass per batch, not per candidate
+                    ctrls = self.targets(genomes[i:i + TARGETS_BATCH])
+                ctrl = ctrls[i % TARGETS_BATCH]
                 per_episode = np.empty((len(self.episodes), len(TERM_NAMES)))
                 for e, plan in enumerate(self.episodes):
                     episode = sim.run(plan.initial_state, ctrl[:plan.n_steps],

@@ -3,16 +3,21 @@
 The whole reference trajectory is computed with numpy before stepping; MuJoCo then steps it
 with `mujoco.rollout` in chunks of `sim.check_interval` seconds, with no Python work per step.
 Each chunk starts from the previous chunk's full physics state and solver warm start, so a
-chunked episode equals one uninterrupted `mj_step` loop bitwise. Between chunks the episode
-is stopped once the creature has fallen (if `sim.early_stop`).
+chunked episode equals one uninterrupted `mj_step` loop bitwise.
+
+An episode ends at the first step where the creature has fallen, or at its planned length:
+its summary is taken there. With `sim.early_stop` the stepping stops after the first chunk
+whose last state is fallen; the chunk size only trades wasted steps after a fall against
+Python work between chunks, and never changes the Episode (only `simulated`).
 
 Divergence is data, not an exception: MuJoCo resets a diverged simulation to its initial
-pose (mjWARN_BADQACC), which would score as standing still, so a chunk whose time column
-jumps back, or whose state is not finite, marks the episode as diverged.
+pose (mjWARN_BADQACC), which would score as standing still, so a state whose time is not
+its step's, or that is not finite, marks the episode as diverged, unless it fell before.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -36,32 +41,41 @@ class FallRule:
 class Episode:
     """Summary of one simulated episode (SI units)."""
 
-    distance: float  # m, root displacement along +x (at the stop, if stopped early)
-    drift: float  # m, root displacement along y
-    heading: float  # rad, the root's yaw at the end (0: still facing +x)
-    max_height: float  # m, highest root z
+    distance: float  # m, root displacement along +x at the episode's end (the fall, or T)
+    drift: float  # m, root displacement along y at the end
+    heading: float  # rad, change of the root's yaw at the end, unwrapped (+: turned left)
+    max_yaw: float  # rad, largest |change of the root's yaw| until the end
+    max_height: float  # m, highest root z until the end
     fell: bool
-    fall_time: float  # s, first time the fall rule held (duration if never)
+    fall_time: float  # s, when the fall rule first held; else the end (planned, or divergence)
     diverged: bool
-    work: float  # J, integral of sum |actuator force x actuator velocity| dt
+    work: float  # J, integral of sum |actuator force x actuator velocity| dt until the end
+    # (NaN if the Simulator was built with work=False)
     simulated: float  # s, simulated time (shorter than planned when stopped early)
 
 
-def yaw(quat: NDArray) -> float:
-    """Heading (rad) of a body with orientation quat (w, x, y, z): its x axis' angle about
-    world z."""
-    w, x, y, z = quat
-    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+def yaw(quats: NDArray) -> NDArray:
+    """(...,) heading (rad, in [-pi, pi]) of bodies with orientations quats (..., 4) as
+    (w, x, y, z): the body x axis' angle about world z."""
+    w, x, y, z = np.moveaxis(quats, -1, 0)
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _limits(ranges: NDArray, limited: NDArray) -> tuple[NDArray, NDArray]:
+    """(lower, upper), each (n, 1), of an actuator range (n, 2); unbounded where not limited."""
+    on = limited.astype(bool)[:, None]
+    return np.where(on, ranges[:, :1], -np.inf), np.where(on, ranges[:, 1:], np.inf)
 
 
 class Simulator:
     """One compiled model and MjData per thread slot, reused for every episode of a rank.
 
     root_qposadr: qpos address of the free root joint (x y z qw qx qy qz).
+    work: whether episodes sum the actuators' mechanical work (else Episode.work is NaN).
     """
 
     def __init__(self, model: mujoco.MjModel, *, root_qposadr: int, fall: FallRule,
-                 check_steps: int, early_stop: bool) -> None:
+                 check_steps: int, early_stop: bool, work: bool = True) -> None:
         if check_steps < 1:
             raise ValueError(f"check_steps: expected >= 1, got {check_steps}")
         self.model = model
@@ -69,23 +83,25 @@ class Simulator:
         self.fall = fall
         self.check_steps = check_steps
         self.early_stop = early_stop
+        self.work = work
         self.nstate = mujoco.mj_stateSize(model, FULLPHYSICS)
+        self._dt = model.opt.timestep
         self._qpos = 1 + root_qposadr  # state column of the root x (column 0 is time)
-        self._qvel = 1 + model.nq
         self._engine = mj_rollout.Rollout(nthread=0)
         self._models, self._datas = [model], [self.data]  # what rollout takes, built once
         self._no_sensors = np.empty((1, 0, model.nsensordata))
-        gear = model.actuator_gear[:, 0]
-        self._gain = model.actuator_gainprm[:, 0]
-        self._bias = model.actuator_biasprm[:, :3]
-        self._force_lo, self._force_hi = model.actuator_forcerange.T
-        limited = model.actuator_forcelimited.astype(bool)
-        self._force_lo = np.where(limited, self._force_lo, -np.inf)
-        self._force_hi = np.where(limited, self._force_hi, np.inf)
+        # Per-actuator constants of the work, as (nu, 1) columns (see _work).
+        self._gain = model.actuator_gainprm[:, :1].copy()
+        self._bias = model.actuator_biasprm[:, :3].T.copy()[:, :, None]  # (3, nu, 1)
+        self._force_lo, self._force_hi = _limits(model.actuator_forcerange,
+                                                 model.actuator_forcelimited)
+        self._ctrl_lo, self._ctrl_hi = _limits(model.actuator_ctrlrange,
+                                               model.actuator_ctrllimited)
         joints = model.actuator_trnid[:, 0]
-        self._act_qpos = 1 + model.jnt_qposadr[joints]
-        self._act_qvel = 1 + model.nq + model.jnt_dofadr[joints]
-        self._gear = gear
+        self._act_state = np.concatenate([1 + model.jnt_qposadr[joints],  # state columns
+                                          1 + model.nq + model.jnt_dofadr[joints]])
+        self._gear = np.tile(model.actuator_gear[:, :1], (2, 1))  # (2 nu, 1)
+        self._zero_warmstart = np.zeros((1, model.nv))
 
     def initial_state(self, qpos: NDArray, qvel: NDArray) -> NDArray:
         """(nstate,) full physics state at time 0 with the given qpos (nq,) and qvel (nv,)."""
@@ -100,45 +116,37 @@ class Simulator:
     def run(self, initial_state: NDArray, ctrl: NDArray, *, states: NDArray | None = None
             ) -> Episode:
         """Simulate ctrl (T, nu) from initial_state (nstate,); fills states (T, nstate) if
-        given (else an internal buffer) with the state after every step."""
+        given (else an internal buffer) with the state after every simulated step.
+
+        Stepping stops after a chunk whose last state is diverged, or (early stop) fallen; a
+        fall that the chunks' last states miss is still found by the summary.
+        """
         n_steps = ctrl.shape[0]
         if states is None:
             states = np.empty((n_steps, self.nstate))
-        model, d = self.model, self.data
-        mujoco.mj_resetData(model, d)  # clears warnings and the warm start
-        start = np.ascontiguousarray(initial_state, dtype=np.float64).reshape(1, -1)
-        warm = np.zeros((1, model.nv))
         ctrl = np.ascontiguousarray(ctrl, dtype=np.float64)
-        dt = model.opt.timestep
-        t0 = float(initial_state[0])
-        fall_step = -1
-        diverged = False
-        done = 0
-        # Without early stop nothing needs checking between chunks: one rollout call (equal
-        # bitwise to chunks; only a diverged episode's `simulated` is then the full length).
+        start = np.ascontiguousarray(initial_state, dtype=np.float64).reshape(1, -1)
+        warm = self._zero_warmstart
+        t0, dt = float(initial_state[0]), self._dt
+        # Without early stop nothing is checked between chunks: one rollout call.
         chunk_steps = self.check_steps if self.early_stop else n_steps
+        done, diverged = 0, False
         while done < n_steps:
             n = min(chunk_steps, n_steps - done)
             chunk = states[done:done + n]
+            # rollout sets the full physics state, the warm start and ctrl, and clears the
+            # warnings: nothing of the previous episode carries over.
             self._engine.rollout(
                 self._models, self._datas, start, ctrl[done:done + n].reshape(1, n, -1),
-                skip_checks=True,
-                nstep=n, initial_warmstart=warm, state=chunk.reshape(1, n, -1),
-                sensordata=self._sensors(n))
-            if self._diverged(chunk, t0 + (done + n) * dt, dt):
-                diverged = True
-                done += n
-                break
-            if fall_step < 0:
-                fallen = np.flatnonzero(self._fallen(chunk))
-                if fallen.size:
-                    fall_step = done + int(fallen[0])
+                skip_checks=True, nstep=n, initial_warmstart=warm,
+                state=chunk.reshape(1, n, -1), sensordata=self._sensors(n))
             done += n
-            if fall_step >= 0 and self.early_stop:
+            diverged = self._diverged_at(chunk[-1], t0 + done * dt)
+            if diverged or (self.early_stop and self._fallen_at(chunk[-1])):
                 break
             start = chunk[-1:]
-            warm = d.qacc_warmstart.reshape(1, -1).copy()
-        return self._summarise(initial_state, ctrl[:done], states[:done], fall_step, diverged)
+            warm = self.data.qacc_warmstart.reshape(1, -1).copy()
+        return self._summarise(initial_state, ctrl[:done], states[:done], diverged)
 
     def _sensors(self, n_steps: int) -> NDArray:
         """(1, n_steps, nsensordata) scratch output for rollout (the built-ins have none)."""
@@ -146,11 +154,19 @@ class Simulator:
             self._no_sensors = np.empty((1, n_steps, self.model.nsensordata))
         return self._no_sensors[:, :n_steps]
 
-    def _diverged(self, chunk: NDArray, end_time: float, dt: float) -> bool:
-        """A chunk diverged if MuJoCo reset the simulation (its reaction to a bad qpos, qvel
-        or qacc: time starts again from 0) or left a non-finite state (it would persist to
-        the last row)."""
-        return abs(chunk[-1, 0] - end_time) > 0.5 * dt or not np.isfinite(chunk[-1]).all()
+    def _diverged_at(self, state: NDArray, time: float) -> bool:
+        """Whether the run that reached state (nstate,), due at `time`, diverged on the way:
+        MuJoCo's reaction to a bad qpos, qvel or qacc is a reset (time starts again from 0,
+        and rollout repeats that state to the end of the chunk), and a non-finite state
+        persists."""
+        return not (abs(state[0] - time) <= 0.5 * self._dt and math.isfinite(state.sum()))
+
+    def _fallen_at(self, state: NDArray) -> bool:
+        """Whether the fall rule holds in state (nstate,)."""
+        root = self._qpos
+        qx, qy = state[root + 4], state[root + 5]
+        return bool(state[root + 2] < self.fall.min_height
+                    or 1.0 - 2.0 * (qx * qx + qy * qy) < self.fall.min_up)
 
     def _fallen(self, states: NDArray) -> NDArray:
         """(T,) whether the fall rule holds after each step of states (T, nstate)."""
@@ -159,31 +175,74 @@ class Simulator:
         up_z = 1.0 - 2.0 * (qx * qx + qy * qy)  # world z of the body's z axis
         return (height < self.fall.min_height) | (up_z < self.fall.min_up)
 
+    def _first_diverged(self, initial_state: NDArray, states: NDArray) -> int:
+        """Index of the first of states (S, nstate) that shows the divergence the last one
+        shows: its time is not the step's, or it is not finite."""
+        dt = self._dt
+        due = initial_state[0] + np.arange(1, len(states) + 1) * dt
+        bad = ~(np.abs(states[:, 0] - due) <= 0.5 * dt) | ~np.isfinite(states).all(axis=1)
+        return int(np.argmax(bad))
+
     def _summarise(self, initial_state: NDArray, ctrl: NDArray, states: NDArray,
-                   fall_step: int, diverged: bool) -> Episode:
-        dt = self.model.opt.timestep
-        simulated = states.shape[0] * dt
-        if diverged or states.shape[0] == 0:
-            return Episode(distance=0.0, drift=0.0, heading=0.0,
-                           max_height=float(initial_state[self._qpos + 2]),
-                           fell=fall_step >= 0, fall_time=simulated, diverged=diverged,
-                           work=0.0, simulated=simulated)
-        before = np.vstack([initial_state[None], states[:-1]])  # state at each step's start
-        length = self._gear * before[:, self._act_qpos]
-        velocity = self._gear * before[:, self._act_qvel]
-        target = np.clip(ctrl, self.model.actuator_ctrlrange[:, 0],
-                         self.model.actuator_ctrlrange[:, 1])
-        force = np.clip(self._gain * target + self._bias[:, 0] + self._bias[:, 1] * length
-                        + self._bias[:, 2] * velocity, self._force_lo, self._force_hi)
+                   diverged: bool) -> Episode:
+        """The Episode of ctrl (S, nu) stepped from initial_state into states (S, nstate),
+        whose last state is diverged if `diverged`."""
+        dt = self._dt
+        simulated = len(states) * dt
+        healthy = self._first_diverged(initial_state, states) if diverged else len(states)
+        fallen = self._fallen(states[:healthy])
+        end = int(np.argmax(fallen)) + 1 if healthy and fallen.any() else 0
         root = self._qpos
+        if diverged and not end:  # diverged before any fall
+            return Episode(distance=0.0, drift=0.0, heading=0.0, max_yaw=0.0,
+                           max_height=float(initial_state[root + 2]), fell=False,
+                           fall_time=healthy * dt, diverged=True, work=0.0, simulated=simulated)
+        fell = end > 0
+        end = end or len(states)
+        final = states[end - 1]
+        turned = self._yaw_change(initial_state, states[:end])
         return Episode(
-            distance=float(states[-1, root] - initial_state[root]),
-            drift=float(states[-1, root + 1] - initial_state[root + 1]),
-            heading=yaw(states[-1, root + 3:root + 7]) - yaw(initial_state[root + 3:root + 7]),
-            max_height=float(states[:, root + 2].max()),
-            fell=fall_step >= 0,
-            fall_time=(fall_step + 1) * dt if fall_step >= 0 else simulated,
+            distance=float(final[root] - initial_state[root]),
+            drift=float(final[root + 1] - initial_state[root + 1]),
+            heading=float(turned[-1]),
+            max_yaw=float(np.abs(turned).max()),
+            max_height=float(states[:end, root + 2].max()),
+            fell=fell,
+            fall_time=end * dt if fell else simulated,
             diverged=False,
-            work=float(np.abs(force * velocity).sum() * dt),
+            work=self._work(initial_state, ctrl[:end], states[:end]) if self.work else math.nan,
             simulated=simulated,
         )
+
+    def _yaw_change(self, initial_state: NDArray, states: NDArray) -> NDArray:
+        """(S,) rad, the root's yaw after each of states (S, nstate) minus at initial_state,
+        unwrapped (steps turn the body far less than pi)."""
+        quats = self._qpos + 3
+        headings = yaw(np.vstack([initial_state[None, quats:quats + 4],
+                                  states[:, quats:quats + 4]]))
+        steps = np.diff(headings)
+        steps -= 2.0 * np.pi * np.round(steps / (2.0 * np.pi))  # into [-pi, pi]
+        return np.cumsum(steps)
+
+    def _work(self, initial_state: NDArray, ctrl: NDArray, states: NDArray) -> float:
+        """J, sum over steps and actuators of |force x velocity| dt, with MuJoCo's actuator
+        force (gain target + bias, clipped to forcerange) and velocity at each step's start.
+        Computed actuator-major, (nu, S), so the per-actuator constants are row scalars."""
+        nu = self.model.nu
+        before = np.empty((2 * nu, len(states)))  # actuator length; velocity
+        before[:, 0] = initial_state[self._act_state]
+        before[:, 1:] = states[:-1, self._act_state].T
+        before *= self._gear
+        length, velocity = before[:nu], before[nu:]
+        force = np.maximum(ctrl.T, self._ctrl_lo)
+        np.minimum(force, self._ctrl_hi, out=force)  # MuJoCo clamps ctrl to ctrlrange
+        force *= self._gain
+        force += self._bias[0]
+        length *= self._bias[1]
+        force += length
+        np.multiply(velocity, self._bias[2], out=length)
+        force += length
+        np.maximum(force, self._force_lo, out=force)
+        np.minimum(force, self._force_hi, out=force)
+        force *= velocity
+        return float(np.abs(force, out=force).sum() * self._dt)

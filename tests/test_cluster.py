@@ -98,7 +98,8 @@ def test_exception_on_a_rank_ends_the_job_with_a_message(workdir, failing_rank):
     started = time.monotonic()
     proc = subprocess.run(
         [str(BIN / "mpirun"), "-n", "2", sys.executable, str(script), str(failing_rank),
-         *TINY, "optimizer.max_generations=5", f"run.path={path}"],
+         *TINY, "optimizer.max_generations=5", "sim.perturbations=0",  # one run() each
+         f"run.path={path}"],
         capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1, proc.stderr
     assert time.monotonic() - started < 60

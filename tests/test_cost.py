@@ -10,8 +10,8 @@ import numpy as np
 
 
 def episode(**changes):
-    base = dict(distance=2.0, drift=0.1, heading=0.0, max_height=0.3, fell=False, fall_time=4.0,
-                diverged=False, work=10.0, simulated=4.0)
+    base = dict(distance=2.0, drift=0.1, heading=0.0, max_yaw=0.0, max_height=0.3, fell=False,
+                fall_time=4.0, diverged=False, work=10.0, simulated=4.0)
     return Episode(**{**base, **changes})
 
 
@@ -50,9 +50,10 @@ def test_speed_and_drift():
     assert t["drift"] == pytest.approx(0.2)
 
 
-def test_heading_change_is_wrapped():
-    assert terms(episode(heading=0.5), w_heading=2.0)["heading"] == pytest.approx(1.0)
-    assert terms(episode(heading=2 * np.pi - 0.1), w_heading=1.0)["heading"] == pytest.approx(0.1)
+def test_heading_term_is_the_largest_yaw_change_and_a_full_circle_counts():
+    assert terms(episode(heading=0.1, max_yaw=0.5), w_heading=2.0)["heading"] == pytest.approx(1.0)
+    circle = terms(episode(heading=2 * np.pi, max_yaw=2 * np.pi), w_heading=1.0)["heading"]
+    assert circle == pytest.approx(2 * np.pi)
 
 
 def test_divergence_costs_only_the_failure_cost():

@@ -6,7 +6,7 @@ import pytest
 from conftest import compose_config
 from evogen_dist.cost import TERM_NAMES
 from evogen_dist.creatures import build_creature
-from evogen_dist.evaluate import Evaluator
+from evogen_dist.evaluate import TARGETS_BATCH, Evaluator
 
 
 def evaluator(creature="quadruped", sharing="per_joint", **sim):
@@ -42,6 +42,18 @@ def test_evaluation_is_pure_whatever_the_batch_or_order(quadruped):
         np.testing.assert_array_equal(alone.terms[0], whole.terms[i])
     fresh = evaluator()  # another Evaluator, as on another rank
     np.testing.assert_array_equal(fresh.evaluate(genomes).costs, whole.costs)
+
+
+def test_batches_of_targets_change_nothing(quadruped):
+    """Targets are computed for TARGETS_BATCH candidates at a time; more than one batch, each
+    candidate alone, and the targets themselves agree bitwise."""
+    genomes = population(quadruped, n=TARGETS_BATCH + 3, seed=1)
+    whole = quadruped.evaluate(genomes)
+    targets = quadruped.targets(genomes)
+    for i in (0, TARGETS_BATCH - 1, TARGETS_BATCH, TARGETS_BATCH + 2):
+        np.testing.assert_array_equal(quadruped.evaluate(genomes[i:i + 1]).terms[0],
+                                      whole.terms[i])
+        np.testing.assert_array_equal(quadruped.targets(genomes[i]), targets[i])
 
 
 def test_threads_change_nothing(quadruped):

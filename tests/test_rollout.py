@@ -1,5 +1,7 @@
 """Chunked rollout == a plain per-step mj_step loop, bitwise; divergence and falls flagged."""
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -50,9 +52,9 @@ def reference_loop(model, qpos, qvel, ctrl):
     return out
 
 
-def simulator(model, check_steps=125, early_stop=False):
+def simulator(model, check_steps=125, early_stop=False, work=True):
     return Simulator(model, root_qposadr=0, fall=FallRule(min_height=0.1, min_up=0.5),
-                     check_steps=check_steps, early_stop=early_stop)
+                     check_steps=check_steps, early_stop=early_stop, work=work)
 
 
 @pytest.mark.parametrize("check_steps", [1, 7, 125, 5000])
@@ -111,3 +113,69 @@ def test_fall_detected_and_episode_stopped_early():
         episode = sim.run(sim.initial_state(qpos, np.zeros(model.nv)), gait(1000))
         assert episode.fell and episode.fall_time <= 0.25
         assert episode.simulated == pytest.approx(simulated)
+
+
+def tipping_start(model):
+    """A start that topples the table over after about 0.3 s: raised, tilted, spinning."""
+    qpos, qvel = model.qpos0.copy(), np.zeros(model.nv)
+    qpos[2] = 0.45
+    qpos[3:7] = [np.cos(0.3), np.sin(0.3), 0, 0]  # 34 degrees about x
+    qvel[3] = 6.0  # rad/s about x: it lands on its side
+    return qpos, qvel
+
+
+def without_simulated(episode):
+    return dataclasses.replace(episode, simulated=0.0)
+
+
+@pytest.mark.parametrize("ctrl, start", [
+    (gait(1000, 0.8), "tipping"),  # falls mid-chunk
+    (gait(1000, 3.0), "absurd"),  # diverges
+    (gait(1000, 0.5), "rest"),  # neither
+])
+def test_episode_does_not_depend_on_chunks_or_early_stop(ctrl, start):
+    """The episode ends at the first fall however it is stepped: chunk sizes and early stop
+    change only how much is simulated."""
+    model = table_model(kp=1e12, forcerange="") if start == "absurd" else table_model()
+    qpos, qvel = tipping_start(model) if start == "tipping" else (model.qpos0, np.zeros(model.nv))
+    episodes = {}
+    for check_steps in (1, 7, 125, 400, 1000):
+        for early_stop in (True, False):
+            sim = simulator(model, check_steps, early_stop)
+            episodes[check_steps, early_stop] = sim.run(sim.initial_state(qpos, qvel), ctrl)
+    reference = episodes[1000, False]
+    assert reference.fell == (start == "tipping") and reference.diverged == (start == "absurd")
+    if start == "tipping":
+        assert 0.05 < reference.fall_time < 1.0 and reference.simulated == pytest.approx(2.0)
+        assert episodes[7, True].simulated < 1.1
+    for key, episode in episodes.items():
+        assert without_simulated(episode) == without_simulated(reference), key
+
+
+def test_work_can_be_left_out():
+    model = table_model()
+    ctrl = gait(400)
+    with_work, without = simulator(model), simulator(model, work=False)
+    start = with_work.initial_state(model.qpos0, np.zeros(model.nv))
+    episode = without.run(start, ctrl)
+    assert np.isnan(episode.work)
+    assert dataclasses.replace(episode, work=0.0) == dataclasses.replace(
+        with_work.run(start, ctrl), work=0.0)
+
+
+def test_heading_is_unwrapped_past_a_half_turn():
+    """Spinning at 2 rad/s about z for 2 s (no gravity, no contact): the yaw change is 4 rad,
+    beyond pi, and its largest value is at the end."""
+    model = table_model()
+    model.opt.gravity[:] = 0.0
+    qvel = np.zeros(model.nv)
+    qvel[5] = 2.0
+    sim = simulator(model)
+    states = np.empty((1000, sim.nstate))
+    episode = sim.run(sim.initial_state(model.qpos0, qvel), np.zeros((1000, model.nu)),
+                      states=states)
+    w, x, y, z = states[:, 4:8].T
+    yaw = np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    assert episode.heading == pytest.approx(yaw[-1], abs=1e-12)
+    assert episode.max_yaw == pytest.approx(np.abs(yaw).max(), abs=1e-12)
+    assert episode.heading == pytest.approx(4.0, rel=0.01)

@@ -334,7 +334,7 @@ def test_kill9_at_random_moments_loses_nothing_complete(tmp_path: Path) -> None:
         assert writer.stdout is not None and writer.stdout.readline().strip() == "start"
         time.sleep(rng.uniform(0.0, 0.25))
         writer.send_signal(signal.SIGKILL)
-        lines = writer.communicate()[0].splitlines()
+        lines = writer.communicate()[0].split("\n")[:-1]  # the kill may cut the last one short
         assert writer.returncode == -signal.SIGKILL
         ready = [int(line.split()[1]) for line in lines if line.startswith("ready")]
         assert all(n >= committed for n in ready), (ready, committed)

@@ -57,7 +57,8 @@ def test_lambda_to_zero_is_a_cosine(a, omega, theta, lam):
 
 def test_exact_zero_lambda_is_a_cosine():
     f = signals.evaluate(params(1.0, 2.0, 0.3, 0.0), T, ATANH)[:, 0]
-    np.testing.assert_array_equal(f, np.clip(np.cos(2.0 * T + 0.3), -1, 1))
+    np.testing.assert_allclose(f, np.cos(2.0 * T + 0.3), rtol=0, atol=1e-15)
+    assert np.all(np.abs(f) <= 1.0)
 
 
 def test_impulse_limits_and_their_symmetry():
@@ -94,12 +95,20 @@ def test_odd_symmetry_in_lambda(lam, regulator):
     np.testing.assert_allclose(down, -up, atol=1e-12)
 
 
-def test_vectorised_over_joints():
-    p = np.array([[0.5, 3.0, 0.0, 0.2], [0.1, 3.0, 1.0, -0.7], [0.0, 3.0, 0.0, 0.9]])
-    f = signals.evaluate(p, T, ATANH)
-    assert f.shape == (len(T), 3)
-    for j in range(3):
-        np.testing.assert_array_equal(f[:, j], signals.evaluate(p[j:j + 1], T, ATANH)[:, 0])
+def test_vectorised_over_joints_and_candidates():
+    """Each value depends on its own joint's parameters alone, bitwise: one candidate whose
+    joints share a frequency (cos and sin of w t taken once) and one whose joints do not."""
+    shared = np.array([[0.5, 3.0, 0.0, 0.2], [0.1, 3.0, 1.0, -0.7], [0.0, 3.0, 0.0, 0.9]])
+    distinct = shared.copy()
+    distinct[:, 1] = [3.0, 5.5, 0.7]
+    batch = np.stack([shared, distinct])
+    f = signals.evaluate(batch, T, ATANH)
+    assert f.shape == (2, len(T), 3)
+    for p, params in enumerate(batch):
+        np.testing.assert_array_equal(f[p], signals.evaluate(params, T, ATANH))
+        for j in range(3):
+            np.testing.assert_array_equal(f[p, :, j],
+                                          signals.evaluate(params[j:j + 1], T, ATANH)[:, 0])
 
 
 @pytest.mark.parametrize("lam", [1.0, -1.0, 1.5, float("nan")])
