@@ -23,7 +23,7 @@ core, is in the JSON beside it). Then, without the interleaving, our evaluation 
 more per section (targets, rollout calls, checks between chunks, episode summary, rest) with
 the involuntary context switches per episode: where the overhead is.
 
-    python bench/sim_efficiency.py [--steps 1000] [--reps 15]
+    python bench/sim_efficiency.py [--steps 1000] [--reps 30]
 """
 
 from __future__ import annotations
@@ -182,7 +182,9 @@ def one_rollout(model, data, start: np.ndarray, ctrls: np.ndarray):
 
 
 def bench_creature(creature: str, steps: int, reps: int) -> dict:
-    overrides = [f"creature={creature}"]
+    # One episode per candidate: the robust objective's other episodes (sim.perturbations)
+    # are the same kind of episode from other starts, so the ratio per step is the same.
+    overrides = [f"creature={creature}", "sim.perturbations=0", "sim.extra_durations=[]"]
     probe = benchlib.compose_config(*overrides)
     duration = steps * probe.sim.timestep
     overrides.append(f"sim.duration={duration!r}")
@@ -266,7 +268,7 @@ def bench_creature(creature: str, steps: int, reps: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=1000, help="physics steps per episode")
-    parser.add_argument("--reps", type=int, default=15, help="interleaved repetitions")
+    parser.add_argument("--reps", type=int, default=30, help="interleaved repetitions")
     parser.add_argument("--creatures", nargs="+", default=list(CREATURES), choices=CREATURES)
     args = parser.parse_args()
     machine = benchlib.machine_info()

@@ -7,7 +7,8 @@ the same fraction of every parameter's range. Two modes (paper Sec. 2.3):
 - mirrored: the joints of one reference leg are learned; every other leg with the same number
   of joints copies them with a per-leg phase offset (learned, or fixed in config). Where a
   joint's axis is the mirror image of the reference joint's (left vs right abduction, say) the
-  copied signal changes sign. Joints outside legs keep their own parameters.
+  copied signal changes sign. Joints outside those legs (a tail, a limb with another number of
+  joints) keep their own parameters.
 
 A sign change is folded into the parameters, since all regulators are odd:
 -a N(b)[e^{b cos p} + C(b)] equals the same signal with lambda -> -lambda and p -> p + pi.
@@ -133,13 +134,15 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
     flip = np.zeros(n_joints, dtype=bool)
     if sharing.mode == "mirrored":
         reference = _reference_leg(body, sharing)
-        copies = [leg for leg in body.legs if leg is not reference]
+        # A limb with another number of joints (a tail, say) keeps its own parameters.
+        copies = [leg for leg in body.legs
+                  if leg is not reference and len(leg.joints) == len(reference.joints)]
+        if not copies:
+            raise ConfigError(
+                f"sharing.mode=mirrored: no leg has as many joints as the reference leg "
+                f"{reference.name} ({len(reference.joints)}); use sharing=per_joint or list "
+                "equal legs in creature.legs")
         for leg in copies:
-            if len(leg.joints) != len(reference.joints):
-                raise ConfigError(
-                    f"sharing.mode=mirrored: leg {leg.name} has {len(leg.joints)} joints, the "
-                    f"reference leg {reference.name} has {len(reference.joints)}; "
-                    "use sharing=per_joint or list equal legs in creature.legs")
             for j_ref, j in zip(reference.joints, leg.joints):
                 owner[j] = j_ref
         for j, flipped in mirror_flips(body.joint_axes, copies, reference).items():

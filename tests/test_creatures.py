@@ -26,7 +26,7 @@ BUILT_IN = {
     "hexapod": CreatureConfig(name="hexapod"),
     "biped_ball": CreatureConfig(name="biped_ball", foot_length=0.1),
 }
-FOREIGN = ("ant_like", "mesh_crawler", "keyed_walker")
+FOREIGN = ("ant_like", "mesh_crawler", "keyed_walker", "robot_dog")
 
 
 def _mjcf(file: str | Path, **kwargs) -> CreatureConfig:
@@ -390,6 +390,20 @@ def test_keyed_walker_stands_in_its_home_pose() -> None:
     assert model.nkey == 1  # "crouch" is gone, "home" is ours
     assert {leg.name: leg.side for leg in creature.legs} == {
         "FL": 1, "FR": -1, "HL": 1, "HR": -1, "Tail": 0}
+
+
+def test_robot_dog_legs_from_its_naming_and_mirrored_abduction() -> None:
+    """Robot-description style: `<leg>_hip_joint` abduction about x, then thigh and calf
+    pitch; legs listed right first; motors with ctrlrange become servos; RK4 becomes
+    implicitfast."""
+    creature = build_creature(_mjcf(DATA / "robot_dog.xml"), timestep=TIMESTEP)
+    model = creature.model()
+    assert [(leg.name, leg.side) for leg in creature.legs] == [
+        ("FR_hip", -1), ("FL_hip", 1), ("RR_hip", -1), ("RL_hip", 1)]
+    assert len(creature.joint_names) == model.nu == 12
+    assert creature.center[creature.joint_names.index("FL_calf_joint")] == pytest.approx(-1.6)
+    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert creature.mass == pytest.approx(13.2)  # the file's inertial masses
 
 
 def test_legs_from_the_config() -> None:
