@@ -399,8 +399,8 @@ def main() -> None:
             f"throughput of one: {machine_gave} (load average "
             f"{machine['load_average_at_start'][0]:.1f} at the start). Our own losses are the "
             f"static split's load imbalance ({scale['imbalance_share_n2']:.1%} of generation "
-            f"time: with early stop a candidate takes 0.25 to 4 s of simulated time) and the "
-            f"master's serial work ({share:.1%}).")
+            f"time: with early stop a candidate simulates anywhere from one check interval to "
+            f"its full episodes) and the master's serial work ({share:.1%}).")
     details = {"readme_note": note, "scaling": scale, "n2_eval_time_slowdown": slowdown,
                "dispatch": disp, "master_work": masters, "on_paper": paper,
                "method": benchlib.method(__doc__)}
