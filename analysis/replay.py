@@ -21,7 +21,8 @@ from numpy.typing import NDArray
 from evogen_dist import signals
 from evogen_dist.config import Config, SignalConfig
 from evogen_dist.cost import GRAVITY
-from evogen_dist.rollout import Episode, FallRule, Simulator
+from evogen_dist.evaluate import build_simulator
+from evogen_dist.rollout import Episode
 from evogen_dist.runlog import Run
 
 from evogen_dist.analysis.body import Body, body_of, joint_params as genome_joint_params
@@ -39,34 +40,6 @@ def reference_ctrl(params: NDArray[np.float64], *, n_steps: int, timestep: float
     return signals.targets(per_actuator[:, :4], np.arange(n_steps) * timestep, signal,
                            center=per_actuator[:, 4], lower=ctrl_range[:, 0],
                            upper=ctrl_range[:, 1])
-
-
-def fall_rule(cfg: Config, body: Body) -> FallRule:
-    """The learning episode's fall rule (evaluate.Evaluator's)."""
-    return FallRule(min_height=cfg.cost.fall_height * body.standing_height,
-                    min_up=math.cos(math.radians(cfg.cost.fall_tilt_deg)))
-
-
-def simulator(cfg: Config, body: Body, *, early_stop: bool) -> Simulator:
-    """A Simulator like the learning episode's, on the logged model."""
-    return Simulator(body.model, root_qposadr=body.root_qposadr, fall=fall_rule(cfg, body),
-                     check_steps=max(1, round(cfg.sim.check_interval / body.timestep)),
-                     early_stop=early_stop)
-
-
-class _CountingEngine:
-    """Wraps the Simulator's rollout engine to advance a progress bar per chunk.
-
-    Simulator.run has no progress hook; it calls `self._engine.rollout(..., nstep=n, ...)`
-    once per chunk, so counting those calls reports progress without touching the physics."""
-
-    def __init__(self, engine, bar) -> None:
-        self._engine, self._bar = engine, bar
-
-    def rollout(self, *args, **kwargs):
-        result = self._engine.rollout(*args, **kwargs)
-        self._bar.update(int(kwargs.get("nstep", 0)))
-        return result
 
 
 @dataclass(frozen=True)
@@ -98,16 +71,15 @@ def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None
     n_steps = max(1, round(seconds / dt))
     ctrl = reference_ctrl(params, n_steps=n_steps, timestep=dt, signal=cfg.signal,
                           actuator_joint=body.actuator_joint, ctrl_range=body.ctrl_range)
-    sim = simulator(cfg, body, early_stop=cfg.sim.early_stop if early_stop is None
-                    else early_stop)
+    sim = build_simulator(cfg, body.model, root_qposadr=body.root_qposadr,
+                          standing_height=body.standing_height, early_stop=early_stop,
+                          work=True)
     start = sim.initial_state(run.header.init_qpos, run.header.init_qvel)
     states = np.empty((n_steps + 1, sim.nstate))
     states[0] = start
     with tqdm(total=n_steps, unit="step", unit_scale=True, desc="replay", leave=False,
               disable=not progress) as bar:
-        if hasattr(sim, "_engine"):
-            sim._engine = _CountingEngine(sim._engine, bar)
-        episode = sim.run(start, ctrl, states=states[1:])
+        episode = sim.run(start, ctrl, states=states[1:], progress=bar.update)
     done = round(episode.simulated / dt)
     return Replay(episode, states[:done + 1], ctrl, body, dt)
 

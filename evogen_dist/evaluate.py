@@ -63,6 +63,19 @@ class EpisodePlan:
     initial_state: NDArray  # (nstate,)
 
 
+def build_simulator(cfg: Config, model: mujoco.MjModel, *, root_qposadr: int,
+                    standing_height: float, early_stop: bool | None = None,
+                    work: bool | None = None) -> Simulator:
+    """The learning episode's Simulator on `model`: cfg's fall rule and check interval; early
+    stop as sim.early_stop and the work summed only if the cost needs it, unless given."""
+    fall = FallRule(min_height=cfg.cost.fall_height * standing_height,
+                    min_up=math.cos(math.radians(cfg.cost.fall_tilt_deg)))
+    return Simulator(model, root_qposadr=root_qposadr, fall=fall,
+                     check_steps=max(1, round(cfg.sim.check_interval / model.opt.timestep)),
+                     early_stop=cfg.sim.early_stop if early_stop is None else early_stop,
+                     work=cfg.cost.w_energy != 0 if work is None else work)
+
+
 class Evaluator:
     """Built once per rank: compiled model, one Simulator per thread, the episode plan."""
 
@@ -72,13 +85,10 @@ class Evaluator:
         self.genome_map: GenomeMap = build_genome_map(creature, cfg.sharing)
         self.model = creature.model()
         dt = self.model.opt.timestep
-        fall = FallRule(min_height=cfg.cost.fall_height * creature.standing_height,
-                        min_up=math.cos(math.radians(cfg.cost.fall_tilt_deg)))
-        check_steps = max(1, round(cfg.sim.check_interval / dt))
         self.simulators = [
-            Simulator(self.model if i == 0 else creature.model(),
-                      root_qposadr=creature.root_qposadr, fall=fall, check_steps=check_steps,
-                      early_stop=cfg.sim.early_stop, work=cfg.cost.w_energy != 0)
+            build_simulator(cfg, self.model if i == 0 else creature.model(),
+                            root_qposadr=creature.root_qposadr,
+                            standing_height=creature.standing_height)
             for i in range(cfg.sim.threads)
         ]
         self.n_steps = max(1, round(cfg.sim.duration / dt))

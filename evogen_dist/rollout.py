@@ -18,6 +18,7 @@ its step's, or that is not finite, marks the episode as diverged, unless it fell
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -113,10 +114,11 @@ class Simulator:
         mujoco.mj_getState(self.model, d, state, FULLPHYSICS)
         return state
 
-    def run(self, initial_state: NDArray, ctrl: NDArray, *, states: NDArray | None = None
-            ) -> Episode:
+    def run(self, initial_state: NDArray, ctrl: NDArray, *, states: NDArray | None = None,
+            progress: Callable[[int], object] | None = None) -> Episode:
         """Simulate ctrl (T, nu) from initial_state (nstate,); fills states (T, nstate) if
         given (else an internal buffer) with the state after every simulated step.
+        `progress(n)` is called after each chunk of n steps.
 
         Stepping stops after a chunk whose last state is diverged, or (early stop) fallen; a
         fall that the chunks' last states miss is still found by the summary.
@@ -141,6 +143,8 @@ class Simulator:
                 skip_checks=True, nstep=n, initial_warmstart=warm,
                 state=chunk.reshape(1, n, -1), sensordata=self._sensors(n))
             done += n
+            if progress is not None:
+                progress(n)
             diverged = self._diverged_at(chunk[-1], t0 + done * dt)
             if diverged or (self.early_stop and self._fallen_at(chunk[-1])):
                 break
@@ -162,7 +166,8 @@ class Simulator:
         return not (abs(state[0] - time) <= 0.5 * self._dt and math.isfinite(state.sum()))
 
     def _fallen_at(self, state: NDArray) -> bool:
-        """Whether the fall rule holds in state (nstate,)."""
+        """Whether the fall rule holds in state (nstate,): `_fallen` for one state, in scalar
+        arithmetic (it runs after every chunk, where numpy calls cost more than the rule)."""
         root = self._qpos
         qx, qy = state[root + 4], state[root + 5]
         return bool(state[root + 2] < self.fall.min_height
