@@ -30,7 +30,7 @@ def populations(ev, cfg, generations: int) -> list[np.ndarray]:
     """The first `generations` populations of the default CMA-ES, told ev's costs."""
     from evogen_dist.driver import make_es
 
-    es = make_es(cfg, ev.genome_map.size, 0)
+    es = make_es(cfg, ev.genome_map, 0)
     pops = []
     for _ in range(generations):
         asked = es.ask()

@@ -50,8 +50,7 @@ def main() -> None:
 
     cfg = benchlib.compose_config(*_OVERRIDES)
     creature = build_creature(cfg.creature, timestep=cfg.sim.timestep)
-    n_genes = build_genome_map(creature, cfg.sharing).size
-    es = make_es(cfg, n_genes, 0)
+    es = make_es(cfg, build_genome_map(creature, cfg.sharing), 0)
     genomes, costs, elapsed = [], [], []
     start = time.perf_counter()
     with EvalParallel2(fitness, number_of_processes=args.processes) as eval_all:

@@ -47,31 +47,39 @@ def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
          f"sharing={sharing}", f"seed={seed}", f"run.path={path}", *extra],
         capture_output=True, text=True, cwd=folder)
     learn_s = time.perf_counter() - started
+    row = {"creature": label, "sharing": sharing, "seed": seed, "learn_s": learn_s}
     if learn.returncode != 0:
-        raise RuntimeError(f"{path.name}: evogen-dist exited {learn.returncode}: "
-                           f"{learn.stderr.strip()[-500:]}")
+        return {**row, **FAILED, "error": f"evogen-dist exited {learn.returncode}: "
+                f"{learn.stderr.strip()[-300:]}"}
     test = subprocess.run([str(BIN / "evogen-analyze"), "test", str(path), "--seconds", "60",
                            "--json", "--no-progress"], capture_output=True, text=True)
     if test.returncode not in (0, 1):
-        raise RuntimeError(f"{path.name}: evogen-analyze test exited {test.returncode}: "
-                           f"{test.stderr.strip()}")
+        return {**row, **FAILED, "error": f"evogen-analyze test exited {test.returncode}: "
+                f"{test.stderr.strip()[-300:]}"}
     report = json.loads(test.stdout)
-    return {"creature": label, "sharing": sharing, "seed": seed, "learn_s": learn_s,
-            **{k: report[k] for k in ("speed_bl_s", "speed_m_s", "fell", "fall_time_s",
-                                      "drift_ratio", "max_abs_yaw_deg", "cost_of_transport",
-                                      "passed", "checks")}}
+    return {**row, **{k: report[k] for k in REPORT_KEYS}}
+
+
+REPORT_KEYS = ("speed_bl_s", "speed_m_s", "fell", "fall_time_s", "drift_ratio",
+               "max_abs_yaw_deg", "cost_of_transport", "passed", "checks")
+# A run that did not finish: a failing row with nothing measured, and the error kept.
+FAILED = {**dict.fromkeys(REPORT_KEYS), "fell": False, "passed": False, "checks": {}}
 
 
 def _number(value: float | None, digits: int = 2) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
-def save(path: Path, rows: list[dict], extra: list[str], command: str) -> None:
+def save(path: Path, rows: list[dict], extra: list[str]) -> None:
     """The rows so far, so that an interrupted grid keeps what it measured."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    when = datetime.now(timezone.utc).strftime("%Y-%m-%d")
-    path.write_text(json.dumps({"date": when, "overrides": extra, "command": command,
-                                "rows": rows}, indent=1))
+    path.write_text(json.dumps({"overrides": extra, "rows": rows}, indent=1))
+
+
+def provenance(rows: list[dict]) -> str:
+    """Which commands on which days made the rows, in order."""
+    made = dict.fromkeys((r["made_by"], r["date"]) for r in rows)
+    return ", then ".join(f"`{command}` on {date}" for command, date in made)
 
 
 def table(rows: list[dict]) -> str:
@@ -93,9 +101,12 @@ def table(rows: list[dict]) -> str:
 
     for (creature, sharing), group in groups.items():
         passing = [str(r["seed"]) for r in group if r["passed"]]
+        errors = [str(r["seed"]) for r in group if r.get("error")]
+        error_note = f"; error: {', '.join(errors)}" if errors else ""
         lines.append(
             f"| {creature} | {sharing} | {len(passing)}/{len(group)} "
-            f"({', '.join(passing) or 'none'}) | {mean_sd([r['speed_bl_s'] for r in group])} | "
+            f"({', '.join(passing) or 'none'}{error_note}) | "
+            f"{mean_sd([r['speed_bl_s'] for r in group])} | "
             f"{sum(r['fell'] for r in group)} | {mean_sd([r['drift_ratio'] for r in group])} | "
             f"{mean_sd([r['max_abs_yaw_deg'] for r in group], 0)} | "
             f"{mean_sd([r['cost_of_transport'] for r in group])} | "
@@ -112,8 +123,7 @@ SECTIONS = {  # README section: (marker, heading, how a row's run is started)
 }
 
 
-def write_readme(rows: list[dict], extra: list[str], when: str, section: str,
-                 command: str) -> None:
+def write_readme(rows: list[dict], extra: list[str], section: str) -> None:
     marker, heading, how = SECTIONS[section]
     readme = ROOT / "README.md"
     text = readme.read_text()
@@ -123,11 +133,30 @@ def write_readme(rows: list[dict], extra: list[str], when: str, section: str,
         f"{start}\n## {heading}\n\n"
         f"Each row: {how} ({budget}) on a 2-core machine, then `evogen-analyze test RUN.h5 "
         f"--seconds 60` (pass: no fall, at least 1 body length/s, sideways drift <= 0.25 of "
-        f"the distance, yaw within 45°). Means ± std over seeds; made by `{command}` on "
-        f"{when}.\n\n{table(rows)}\n{end}")
+        f"the distance, yaw within 45°). Means ± std over seeds; made by {provenance(rows)}."
+        f"\n\n{table(rows)}\n{end}")
     if start not in text:
         raise SystemExit(f"README.md: no {start} ... {end} section to write the table into")
     readme.write_text(text[:text.index(start)] + block + text[text.index(end) + len(end):])
+
+
+def load(path: Path) -> dict:
+    """Saved rows; a file from before rows carried their own command and date gets the file's."""
+    saved = json.loads(path.read_text())
+    for row in saved["rows"]:
+        row.setdefault("made_by", saved.get("command", "python bench/gaits.py"))
+        row.setdefault("date", saved.get("date", "?"))
+    return saved
+
+
+def kept_rows(out: Path, grid: list[tuple[str, str, int]], extra: list[str]) -> list[dict]:
+    """--update: the rows of `out` outside `grid`, if they were made with the same overrides."""
+    saved = load(out)
+    if saved["overrides"] != extra:
+        raise SystemExit(f"{out}: made with overrides {saved['overrides']}, not {extra}; "
+                         "--update keeps rows of the same budget only")
+    labels = {(Path(c).name if c.endswith(".xml") else c, s, k) for c, s, k in grid}
+    return [r for r in saved["rows"] if (r["creature"], r["sharing"], r["seed"]) not in labels]
 
 
 def main() -> None:
@@ -145,35 +174,38 @@ def main() -> None:
     parser.add_argument("--no-readme", action="store_true")
     parser.add_argument("--table-only", action="store_true",
                         help="only rewrite README's table from the rows already in --out")
+    parser.add_argument("--update", action="store_true",
+                        help="keep the rows in --out that this grid does not measure again "
+                             "(the same overrides only)")
     args = parser.parse_args()
     out = args.out or RESULTS.with_name("gaits.json" if args.section == "results"
                                         else f"gaits_{args.section}.json")
     command = " ".join(["python bench/gaits.py", *sys.argv[1:]])
     extra = [f"optimizer.max_generations={args.generations}"] if args.generations else []
     if args.table_only:
-        saved = json.loads(out.read_text())
-        write_readme(saved["rows"], saved["overrides"], saved["date"], args.section,
-                     saved.get("command", "python bench/gaits.py"))
+        saved = load(out)
+        write_readme(saved["rows"], saved["overrides"], args.section)
         print(table(saved["rows"]))
         return
-    rows = []
+    grid = [(c, s, int(k)) for k in args.seeds.split(",")  # seed-major: a cut-short grid
+            for c in args.creatures.split(",")    # still covers every creature
+            for s in args.sharing.split(",")]
+    rows = kept_rows(out, grid, extra) if args.update else []
     with tempfile.TemporaryDirectory(prefix="evogen-gaits-") as folder:
-        grid = [(c, s, int(k)) for k in args.seeds.split(",")  # seed-major: a cut-short grid
-                for c in args.creatures.split(",")    # still covers every creature
-                for s in args.sharing.split(",")]
         for creature, sharing, seed in grid:
             row = learn_and_test(creature, sharing, seed, Path(folder), extra)
-            rows.append(row)
-            save(out, rows, extra, command)
+            rows.append({**row, "made_by": command,
+                         "date": datetime.now(timezone.utc).strftime("%Y-%m-%d")})
+            save(out, rows, extra)
+            error = f"{row['error']}  " if "error" in row else ""
             print(f"{creature:10s} {sharing:9s} seed {seed}: "
-                  f"{'PASS' if row['passed'] else 'fail'}  "
+                  f"{'PASS' if row['passed'] else 'fail'}  {error}"
                   f"{_number(row['speed_bl_s'])} BL/s, fell {row['fell']}, "
                   f"drift {_number(row['drift_ratio'])}, "
                   f"yaw {_number(row['max_abs_yaw_deg'], 0)} deg, learned in "
                   f"{row['learn_s']:.0f} s", flush=True)
     if not args.no_readme:
-        write_readme(rows, extra, datetime.now(timezone.utc).strftime("%Y-%m-%d"),
-                     args.section, command)
+        write_readme(rows, extra, args.section)
     print(table(rows))
 
 

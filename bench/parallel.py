@@ -138,7 +138,7 @@ def cpu_worker(start_at: float, seconds: float) -> None:
     from evogen_dist.driver import make_es
 
     ev = benchlib.evaluator()
-    population = np.array(make_es(ev.cfg, ev.genome_map.size, 0).ask())
+    population = np.array(make_es(ev.cfg, ev.genome_map, 0).ask())
     while time.time() < start_at:
         time.sleep(0.005)
     evals, start = 0, time.perf_counter()
@@ -220,7 +220,7 @@ def master_work(scratch: Path, *, durable: bool, generations: int = 12
     for p in POPSIZES:
         cfg = benchlib.compose_config(f"optimizer.popsize={p}")
         master = Master(cfg, _NoCluster(), StopRequest(), "bench")
-        es = make_es(cfg, master.n_genes, 0)
+        es = make_es(cfg, master.evaluator.genome_map, 0)
         rng = np.random.default_rng(p)
         path = scratch / f"master-{p}.h5"
         writer = RunWriter.create(path, master.header(), overwrite=True, durable=durable)

@@ -60,7 +60,7 @@ def walking_genomes(ev, overrides: list[str], share: int) -> tuple[np.ndarray, d
     from evogen_dist.driver import make_es
 
     cfg = benchlib.compose_config(*overrides)
-    es = make_es(cfg, ev.genome_map.size, 0)
+    es = make_es(cfg, ev.genome_map, 0)
     population = np.array(es.ask())
     result = ev.evaluate(population)
     upright = np.flatnonzero(~result.fell & ~result.diverged)

@@ -18,6 +18,7 @@ impulse shape (-)."""
 
 CREATURES = ("quadruped", "hexapod", "biped_ball", "mjcf")
 SHARING_MODES = ("per_joint", "mirrored")
+SHARING_PRIORS = ("none", "mirrored")
 REGULATORS = ("atanh", "asinh", "power")
 AGGREGATES = ("worst", "mean")
 
@@ -66,6 +67,12 @@ class SharingConfig:
     reference_leg: Optional[str] = None  # mirrored: the leg that is learned; None: the first
     phase: str = "learned"  # mirrored: learned | fixed per-leg phase offsets
     phase_offsets: Dict[str, float] = field(default_factory=dict)  # mirrored+fixed: leg -> rad
+    # per_joint: none | mirrored. With mirrored, every joint of a copied leg has its own
+    # deviation from the mirrored gait: held at zero for the first prior_fraction of
+    # optimizer.max_generations, then searched with prior_scale times the step at that point.
+    prior: str = "none"
+    prior_fraction: float = 0.6
+    prior_scale: float = 0.2
     # Search interval of each kind; the genome lives in [0, 1] and maps linearly onto these,
     # so one sigma0 means the same fraction of the range for every entry.
     bounds: Dict[str, List[float]] = field(
@@ -196,6 +203,13 @@ def check(cfg: Config) -> Config:
     sh = cfg.sharing
     _one_of("sharing.mode", sh.mode, SHARING_MODES)
     _one_of("sharing.phase", sh.phase, ("learned", "fixed"))
+    _one_of("sharing.prior", sh.prior, SHARING_PRIORS)
+    if sh.mode == "mirrored" and sh.prior != "none":
+        raise ConfigError(f"sharing.prior: expected none with sharing.mode=mirrored (a prior "
+                          f"shapes per_joint's search), got {sh.prior!r}")
+    _positive("sharing.prior_scale", sh.prior_scale)
+    if not 0.0 <= sh.prior_fraction < 1.0:
+        raise ConfigError(f"sharing.prior_fraction: expected in [0, 1), got {sh.prior_fraction}")
     for kind in sh.free:
         _one_of("sharing.free", kind, PARAM_KINDS)
     if len(set(sh.free)) != len(sh.free):

@@ -22,6 +22,7 @@ import logging
 import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from typing import Callable
@@ -36,6 +37,7 @@ from evogen_dist.config import Config
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluation, Evaluator
 from evogen_dist.runlog import Best, Generation, Run, RunHeader, RunWriter
+from evogen_dist.sharing import ZERO_DEVIATION, GenomeMap
 from evogen_dist.stopping import StopRequest, ignore_stop_signals
 
 log = logging.getLogger("evogen_dist")
@@ -52,20 +54,53 @@ class ResumeMismatch(ValueError):
     """The logged populations are not what this machine's CMA-ES asks for on replay."""
 
 
-def pycma_seed(seed: int, restart: int) -> int:
-    """A positive pycma seed for (seed, restart); pycma reads 0 as 'seed from the clock'."""
-    state = np.random.SeedSequence([seed % 2**32, restart]).generate_state(1)[0]
+def pycma_seed(seed: int, restart: int, stage: int = 0) -> int:
+    """A positive pycma seed for (seed, restart, stage); pycma reads 0 as 'seed from the clock'."""
+    entropy = [seed % 2**32, restart] + ([stage] if stage else [])
+    state = np.random.SeedSequence(entropy).generate_state(1)[0]
     return int(state % (2**31 - 2)) + 1
 
 
-def make_es(cfg: Config, n_genes: int, restart: int) -> cma.CMAEvolutionStrategy:
+def prior_switch(cfg: Config, genome_map: GenomeMap) -> int:
+    """The generation at which sharing.prior=mirrored frees the deviations (0: from the start,
+    and for genomes without deviations)."""
+    if not len(genome_map.deviation_entries):
+        return 0
+    return round(cfg.sharing.prior_fraction * cfg.optimizer.max_generations)
+
+
+def make_es(cfg: Config, genome_map: GenomeMap, restart: int, *, held: bool = False,
+            after: cma.CMAEvolutionStrategy | None = None) -> cma.CMAEvolutionStrategy:
+    """CMA-ES over genomes in [0, 1]^D, from optimizer.x0 and sigma0.
+
+    held: the deviation entries (sharing.prior=mirrored) stay at zero, a search of the
+    mirrored gait. after: a held ES to continue from: its mean and per-entry steps are kept
+    and the deviations start at zero with prior_scale times the mean step.
+    """
     o = cfg.optimizer
     options = {
-        "seed": pycma_seed(cfg.seed, restart), "popsize": o.popsize, "bounds": [0.0, 1.0],
-        "tolfun": o.tolfun, "tolx": o.tolx, "verb_log": 0, "verbose": -9, "verb_disp": 0,
-        "maxiter": math.inf, "maxfevals": math.inf,
+        "seed": pycma_seed(cfg.seed, restart, stage=int(after is not None)),
+        "popsize": o.popsize, "bounds": [0.0, 1.0], "tolfun": o.tolfun, "tolx": o.tolx,
+        "verb_log": 0, "verbose": -9, "verb_disp": 0, "maxiter": math.inf,
+        "maxfevals": math.inf,
     }
-    return cma.CMAEvolutionStrategy(n_genes * [o.x0], o.sigma0, options)
+    deviations = genome_map.deviation_entries
+    mean, sigma0, stds = genome_map.start_mean(o.x0), o.sigma0, genome_map.sigma_scale
+    if held:
+        options["fixed_variables"] = {int(d): ZERO_DEVIATION for d in deviations}
+        stds = np.ones(genome_map.size)
+    elif after is not None:
+        mean = np.clip(after.result.xfavorite, 0.0, 1.0)
+        steps = np.zeros(genome_map.size)
+        steps[np.setdiff1d(np.arange(genome_map.size), deviations)] = after.stds
+        steps[deviations] = cfg.sharing.prior_scale * np.mean(after.stds)
+        sigma0 = float(np.median(steps))
+        stds = steps / sigma0
+    if np.any(stds != 1.0):
+        options["CMA_stds"] = stds.tolist()
+    with warnings.catch_warnings():  # pycma 4 deprecates fixed_variables, yet supports it
+        warnings.filterwarnings("ignore", "genotype-phenotype", DeprecationWarning)
+        return cma.CMAEvolutionStrategy(mean.tolist(), sigma0, options)
 
 
 @dataclass
@@ -166,16 +201,25 @@ class Master:
             progress.elapsed_before = float(logged.elapsed_s[-1])
         self.best = logged.best if logged is not None else None
         best_cost = self.best.cost if self.best is not None else math.inf
-        restart, es = 0, make_es(cfg, self.n_genes, 0)
+        genome_map = self.evaluator.genome_map
+        # The switch belongs to the run as started (the header keeps that config), so a resume
+        # with more generations replays the logged ones unchanged.
+        started = cfg if logged is None else config_module.from_yaml(logged.config_yaml)
+        switch = prior_switch(started, genome_map)
+        restart, es = 0, make_es(cfg, genome_map, 0, held=switch > 0)
         generation, evaluations = 0, 0
         reason = "max_generations"
         while generation < o.max_generations:
+            if generation == switch > 0:
+                es = make_es(cfg, genome_map, restart, after=es)
+                log.info("generation %d: the joints' own deviations from the mirrored gait "
+                         "are searched from here (sharing.prior=mirrored)", generation)
             if es.stop():
                 if restart >= o.restarts:
                     reason = "cma: " + ", ".join(es.stop())
                     break
                 restart += 1
-                es = make_es(cfg, self.n_genes, restart)
+                es = make_es(cfg, genome_map, restart, held=generation < switch)
                 log.info("restart %d (seed %d)", restart, pycma_seed(cfg.seed, restart))
             asked = es.ask()
             candidates = np.array(asked)
@@ -204,7 +248,7 @@ class Master:
             writer.append(Generation(
                 genomes=candidates, costs=ev.costs, terms=ev.terms, diverged=ev.diverged,
                 fell=ev.fell, distance=ev.distance, eval_time_s=ev.eval_time_s,
-                rank=gathered.rank, mean=np.asarray(es.mean, dtype=np.float64),
+                rank=gathered.rank, mean=np.asarray(es.gp.pheno(es.mean), dtype=np.float64),
                 sigma=float(es.sigma), wall_time_s=wall, elapsed_s=progress.elapsed()),
                 improved)
             log.info(progress.line(generation, evaluations + len(candidates), ev,

@@ -10,6 +10,13 @@ the same fraction of every parameter's range. Two modes (paper Sec. 2.3):
   copied signal changes sign. Joints outside those legs (a tail, a limb with another number of
   joints) keep their own parameters.
 
+per_joint with `sharing.prior=mirrored` searches the same space in other coordinates: the
+mirrored genome, plus for every joint of a copied leg its own deviation from the mirrored
+signal (a, omega, lambda clipped to their bounds). The driver holds the deviations at zero
+for the first `prior_fraction` of the generations, then frees them with `prior_scale` times
+the step reached: the search starts among symmetric gaits, which go straight, and leaves them
+where that pays. A creature with no legs to mirror gets the plain per_joint genome.
+
 A sign change is folded into the parameters, since all regulators are odd:
 -a N(b)[e^{b cos p} + C(b)] equals the same signal with lambda -> -lambda and p -> p + pi.
 Free kinds in {a, omega, theta, lambda} are searched; the others come from `sharing.fixed`;
@@ -28,6 +35,7 @@ from evogen_dist.config import PARAM_KINDS, ConfigError, SharingConfig
 
 KIND_INDEX = {kind: i for i, kind in enumerate(PARAM_KINDS)}
 _FIXED = -1  # marks a parameter taken from sharing.fixed instead of the genome
+ZERO_DEVIATION = 0.5  # the genome value of a deviation entry that leaves its joint unchanged
 
 
 class LegLike(Protocol):
@@ -55,6 +63,11 @@ class GenomeMap:
     phase_source: (J,) genome entry of the joint's leg phase offset, or -1.
     phase_fixed: (J,) fixed phase offset of the joint's leg, rad (0 where none).
     flip: (J,) True where the copied signal changes sign (mirrored axis).
+    deviation: (J, 4) genome entry of the joint's own deviation from the copied parameter,
+        or -1 (sharing.prior=mirrored only).
+    clip_lower, clip_upper: (4,) bounds of a, omega, theta, lambda once a deviation is added.
+    sigma_scale: (D,) each entry's initial step as a multiple of sigma0 (prior_scale for the
+        deviations, used when a search starts with them free).
     """
 
     names: tuple[str, ...]
@@ -65,10 +78,25 @@ class GenomeMap:
     phase_source: NDArray
     phase_fixed: NDArray
     flip: NDArray
+    deviation: NDArray
+    clip_lower: NDArray
+    clip_upper: NDArray
+    sigma_scale: NDArray
 
     @property
     def size(self) -> int:
         return len(self.names)
+
+    @property
+    def deviation_entries(self) -> NDArray:
+        """Sorted genome entries that are deviations (sharing.prior=mirrored), maybe none."""
+        return np.sort(self.deviation[self.deviation != _FIXED])
+
+    def start_mean(self, x0: float) -> NDArray:
+        """(D,) initial CMA-ES mean: x0 for every entry, zero deviation (0.5) for deviations."""
+        mean = np.full(self.size, x0)
+        mean[self.deviation_entries] = ZERO_DEVIATION
+        return mean
 
     def to_physical(self, genomes: NDArray) -> NDArray:
         """(..., D) genomes in [0, 1] (clipped) -> (..., D) values in their intervals."""
@@ -91,6 +119,11 @@ class GenomeMap:
         lam = np.where(self.flip, -1.0, 1.0) * params[..., KIND_INDEX["lambda"]]
         params[..., KIND_INDEX["theta"]] = theta
         params[..., KIND_INDEX["lambda"]] = lam
+        deviates = self.deviation != _FIXED
+        if deviates.any():
+            deviated = params + padded[..., self.deviation]
+            params = np.where(deviates, np.clip(deviated, self.clip_lower, self.clip_upper),
+                              params)
         return params
 
 
@@ -115,12 +148,16 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
     names: list[str] = []
     lower: list[float] = []
     upper: list[float] = []
+    sigma_scale: list[float] = []
 
-    def add(name: str, kind: str) -> int:
+    def add(name: str, kind: str, *, deviation: bool = False) -> int:
         lo, hi = sharing.bounds[kind]
+        if deviation:  # +-(hi - lo): any value in the bounds is reachable from any base
+            lo, hi = lo - hi, hi - lo
         names.append(name)
         lower.append(lo)
         upper.append(hi)
+        sigma_scale.append(sharing.prior_scale if deviation else 1.0)
         return len(names) - 1
 
     free = [k for k in PARAM_KINDS if k in sharing.free]
@@ -132,16 +169,20 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
     phase_source = np.full(n_joints, _FIXED)
     phase_fixed = np.zeros(n_joints)
     flip = np.zeros(n_joints, dtype=bool)
-    if sharing.mode == "mirrored":
+    mirrored = sharing.mode == "mirrored"
+    prior = sharing.mode == "per_joint" and sharing.prior == "mirrored" and bool(body.legs)
+    copies: list[LegLike] = []
+    if mirrored or prior:
         reference = _reference_leg(body, sharing)
         # A limb with another number of joints (a tail, say) keeps its own parameters.
         copies = [leg for leg in body.legs
                   if leg is not reference and len(leg.joints) == len(reference.joints)]
-        if not copies:
+        if mirrored and not copies:
             raise ConfigError(
                 f"sharing.mode=mirrored: no leg has as many joints as the reference leg "
                 f"{reference.name} ({len(reference.joints)}); use sharing=per_joint or list "
                 "equal legs in creature.legs")
+    if copies:
         for leg in copies:
             for j_ref, j in zip(reference.joints, leg.joints):
                 owner[j] = j_ref
@@ -160,10 +201,22 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
             if key not in entry_of:
                 entry_of[key] = add(f"{body.joint_names[owner[j]]}.{kind}", kind)
             source[j, KIND_INDEX[kind]] = entry_of[key]
+    deviation = np.full((n_joints, 4), _FIXED)
+    if prior:
+        for j in (j for leg in copies for j in leg.joints):
+            for kind in free:
+                if not (kind == "omega" and shared_omega):
+                    deviation[j, KIND_INDEX[kind]] = add(
+                        f"{body.joint_names[j]}.{kind}.deviation", kind, deviation=True)
     fixed = np.array([sharing.fixed.get(k, 0.0) for k in PARAM_KINDS])
+    clip_lower, clip_upper = (np.array([sharing.bounds[k][side] for k in PARAM_KINDS])
+                              for side in (0, 1))
+    clip_lower[KIND_INDEX["theta"]], clip_upper[KIND_INDEX["theta"]] = -np.inf, np.inf
     return GenomeMap(
         names=tuple(names), lower=np.array(lower), upper=np.array(upper), source=source,
-        fixed=fixed, phase_source=phase_source, phase_fixed=phase_fixed, flip=flip)
+        fixed=fixed, phase_source=phase_source, phase_fixed=phase_fixed, flip=flip,
+        deviation=deviation, clip_lower=clip_lower, clip_upper=clip_upper,
+        sigma_scale=np.array(sigma_scale))
 
 
 def _reference_leg(body: BodyLike, sharing: SharingConfig) -> LegLike:

@@ -30,7 +30,7 @@ def test_same_run_on_one_two_and_three_ranks(workdir):
         assert proc.returncode == 0, proc.stderr
         results[ranks] = costs_and_genomes(path)
     genomes, costs, terms = results[None]
-    assert genomes.shape == (3, 6, 37) and costs.shape == (3, 6)
+    assert genomes.shape == (3, 6, 40) and costs.shape == (3, 6)
     assert np.all(np.isfinite(costs))
     for ranks in (2, 3):
         np.testing.assert_array_equal(results[ranks][0], genomes)
@@ -103,7 +103,8 @@ def test_exception_on_a_rank_ends_the_job_with_a_message(workdir, failing_rank):
         capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1, proc.stderr
     assert time.monotonic() - started < 60
-    assert f"rank {failing_rank}: generation 1, candidate {4 if failing_rank else 1}:" in proc.stdout + proc.stderr
+    candidate = 4 if failing_rank else 1
+    assert f"rank {failing_rank}: generation 1, candidate {candidate}:" in proc.stdout + proc.stderr
     assert "FloatingPointError: injected by the test" in proc.stdout + proc.stderr
     with open_run(path) as run:
         assert run.status == "failed" and run.n_generations == 1
@@ -151,6 +152,7 @@ def test_kill_minus_nine_of_a_rank_ends_the_job(workdir):
     ("run.path=/proc/forbidden/run.h5", "/proc/forbidden/run.h5"),
     ("creature=mjcf", "creature.path"),
     ("creature=mjcf creature.path=/nonexistent.xml", "/nonexistent.xml"),
+    ("sharing.prior_fraction=1.5", "sharing.prior_fraction"),
 ])
 @pytest.mark.parametrize("ranks", [None, 2])
 def test_bad_input_is_one_line_exit_two_and_no_rank_left(workdir, override, key, ranks):
@@ -172,7 +174,8 @@ def test_existing_run_file_is_never_overwritten(workdir):
 
 def test_hydra_help_cfg_and_multirun(workdir):
     help_ = run_cli(["--help"], timeout=60)
-    assert help_.returncode == 0 and "creature: biped_ball, hexapod, mjcf, quadruped" in help_.stdout
+    assert help_.returncode == 0
+    assert "creature: biped_ball, hexapod, mjcf, quadruped" in help_.stdout
     cfg = run_cli(["--cfg", "job", "creature=hexapod", "optimizer.popsize=8"], ranks=2,
                   timeout=60)
     assert cfg.returncode == 0, cfg.stderr

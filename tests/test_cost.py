@@ -24,12 +24,14 @@ def terms(ep, **cost):
 def test_distance_term_is_inverse_distance_with_a_floor():
     assert terms(episode())["distance"] == pytest.approx(0.5)
     assert terms(episode(distance=-1.0), d_min=0.05)["distance"] == pytest.approx(20.0)
-    assert terms(episode(distance=0.0), w_distance=2.0, d_min=0.02)["distance"] == pytest.approx(100)
+    standing = terms(episode(distance=0.0), w_distance=2.0, d_min=0.02)
+    assert standing["distance"] == pytest.approx(100)
 
 
 def test_jump_penalises_rise_above_standing_height_beyond_the_margin():
     assert terms(episode(max_height=0.32), jump_margin=0.05)["jump"] == 0.0
-    assert terms(episode(max_height=0.45), jump_margin=0.05, w_jump=2.0)["jump"] == pytest.approx(0.2)
+    jumped = terms(episode(max_height=0.45), jump_margin=0.05, w_jump=2.0)
+    assert jumped["jump"] == pytest.approx(0.2)
 
 
 def test_fall_is_graded_by_how_early_it_happens():

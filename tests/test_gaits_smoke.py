@@ -20,3 +20,17 @@ def test_gaits_script_learns_tests_and_tabulates(tmp_path):
     assert set(rows[0]["checks"]) == {"no divergence", "no fall", "speed", "drift", "heading"}
     assert rows[0]["passed"] == all(rows[0]["checks"].values())
     assert "| hexapod | mirrored | " in proc.stdout
+
+    # --update keeps that row; a run that cannot start becomes a failing row with its error,
+    # and the grid goes on.
+    missing = tmp_path / "missing.xml"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "gaits.py"), "--creatures", str(missing),
+         "--sharing", "mirrored", "--seeds", "0", "--generations", "2", "--no-readme",
+         "--out", str(out), "--update"], capture_output=True, text=True, timeout=300,
+        cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["creature"] for r in rows] == ["hexapod", "missing.xml"]
+    assert rows[1]["passed"] is False and "evogen-dist exited 2" in rows[1]["error"]
+    assert "| missing.xml | mirrored | 0/1 (none; error: 0) |" in proc.stdout

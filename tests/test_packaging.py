@@ -17,8 +17,9 @@ def test_wheel_carries_the_configs_and_the_analysis(tmp_path):
     zipfile.ZipFile(wheel).extractall(site)
     assert (site / "evogen_dist/conf/creature/quadruped.yaml").exists()
     env = {**os.environ, "PYTHONPATH": str(site)}
-    where = subprocess.run([sys.executable, "-c", "import evogen_dist.conf as c; print(c.__file__)"],
-                           env=env, capture_output=True, text=True, check=True, cwd=tmp_path)
+    where = subprocess.run(
+        [sys.executable, "-c", "import evogen_dist.conf as c; print(c.__file__)"],
+        env=env, capture_output=True, text=True, check=True, cwd=tmp_path)
     assert where.stdout.startswith(str(site))  # the wheel's copy, not the checkout's
     cfg = subprocess.run([sys.executable, "-m", "evogen_dist.cli", "--cfg", "job",
                           "creature=hexapod", "sharing=mirrored"],

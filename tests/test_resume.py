@@ -22,7 +22,8 @@ def uninterrupted(tmp_path_factory):
     proc = run_cli([*BUDGET, f"run.path={path}"], ranks=2)
     assert proc.returncode == 0, proc.stderr
     with open_run(path) as run:
-        return run.genomes.copy(), run.costs.copy(), run.terms.copy(), run.best.genome.copy()
+        return (run.genomes.copy(), run.costs.copy(), run.terms.copy(), run.best.genome.copy(),
+                run.header.genome_names)
 
 
 def start(path, extra=()):
@@ -73,6 +74,16 @@ def assert_same_as(reference, path):
         np.testing.assert_array_equal(run.best.genome, reference[3])
 
 
+def test_the_runs_here_cross_the_prior_switch(uninterrupted):
+    """per_joint's default mirrored prior holds the deviations at zero for round(0.6 * 8) = 5
+    generations and searches them after, so every resume below replays across that switch."""
+    genomes, names = uninterrupted[0], uninterrupted[4]
+    deviations = [i for i, name in enumerate(names) if name.endswith(".deviation")]
+    assert len(deviations) == 27
+    assert np.all(genomes[:5][..., deviations] == 0.5)
+    assert np.all(genomes[5:][..., deviations] != 0.5)
+
+
 @pytest.mark.parametrize("after_generations", [0, 1, 5])
 def test_kill_minus_nine_of_every_rank_then_resume_is_bitwise_identical(
         tmp_path, uninterrupted, after_generations):
@@ -107,10 +118,12 @@ def test_resume_refuses_a_changed_problem(tmp_path, uninterrupted):
         assert refused.returncode == 2
         assert "differs from the logged run" in refused.stderr and len(
             refused.stderr.strip().splitlines()) == 1
-    more = run_cli([f"resume={path}", "optimizer.max_generations=9"], ranks=2)
+    # More generations: the prior's switch stays where the run started it (round(0.6 * 8) = 5,
+    # not round(0.6 * 12) = 7), so the first 8 generations are the uninterrupted run's.
+    more = run_cli([f"resume={path}", "optimizer.max_generations=12"], ranks=2)
     assert more.returncode == 0, more.stderr
     with open_run(path) as run:
-        assert run.n_generations == 9
+        assert run.n_generations == 12
         np.testing.assert_array_equal(run.costs[:8], uninterrupted[1])
 
 

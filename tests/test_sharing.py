@@ -146,3 +146,96 @@ def test_mirrored_keeps_a_limb_of_another_length_on_its_own_parameters():
     names = set(genome_map.names)
     assert {"FL_hip.a", "FL_knee.lambda", "tail_wag.a", "tail_wag.theta", "phase.HR"} <= names
     assert not any(n.startswith(("FR_", "HL_", "HR_")) for n in names)
+
+
+PRIOR = SharingConfig(mode="per_joint", prior="mirrored")
+
+
+def test_prior_starts_at_the_mirrored_gait():
+    """At zero deviation the per_joint genome with the mirrored prior gives the mirrored
+    genome's joint parameters: same reference-leg entries, same phases."""
+    gm, mirrored = build_genome_map(BODY, PRIOR), build_genome_map(BODY, SharingConfig(
+        mode="mirrored"))
+    deviations = [n for n in gm.names if n.endswith(".deviation")]
+    assert gm.size == mirrored.size + len(deviations) == 13 + 9 * 3
+    assert gm.names[:mirrored.size] == mirrored.names
+    genome = np.random.default_rng(1).random(mirrored.size)
+    with_zero_deviation = np.concatenate([genome, np.full(len(deviations), 0.5)])
+    np.testing.assert_array_equal(gm.to_params(with_zero_deviation), mirrored.to_params(genome))
+    assert np.all(gm.start_mean(0.3)[mirrored.size:] == 0.5)
+    assert np.all(gm.start_mean(0.3)[:mirrored.size] == 0.3)
+    assert np.all(gm.sigma_scale[mirrored.size:] == PRIOR.prior_scale)
+    assert np.all(gm.sigma_scale[:mirrored.size] == 1.0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.data())
+def test_prior_leaves_every_joint_its_own_parameters(data):
+    """A deviation entry moves its own joint's parameter only, and spans that kind's bounds
+    from any mirrored base: per_joint with the prior searches the full per-joint space."""
+    gm = build_genome_map(BODY, PRIOR)
+    genome = data.draw(genomes_for(gm.size))
+    base = gm.to_params(genome)
+    for name in ("leg_hr_abduct.a.deviation", "leg_fr_knee.lambda.deviation",
+                 "leg_hl_hip.theta.deviation"):
+        d = gm.names.index(name)
+        joint, kind = BODY.joint_names.index(name.split(".")[0]), KIND_INDEX[name.split(".")[1]]
+        for end in (0.0, 1.0):
+            moved = gm.to_params(np.where(np.arange(gm.size) == d, end, genome))
+            changed = np.argwhere(moved != base)
+            assert set(map(tuple, changed)) <= {(joint, kind)}
+            if kind != KIND_INDEX["theta"]:  # a and lambda reach their bounds
+                bounds = PRIOR.bounds[name.split(".")[1]]
+                assert moved[joint, kind] == bounds[int(end)]
+
+
+def test_prior_without_legs_is_the_plain_genome():
+    legless = Body(BODY.joint_names, (), BODY.joint_axes)
+    assert build_genome_map(legless, PRIOR).names == build_genome_map(
+        legless, SharingConfig(mode="per_joint")).names
+
+
+def test_prior_is_for_per_joint_only():
+    with pytest.raises(ConfigError, match="sharing.prior: expected none with sharing.mode="):
+        check(Config(sharing=SharingConfig(mode="mirrored", prior="mirrored")))
+    with pytest.raises(ConfigError, match="sharing.prior: expected one of"):
+        check(Config(sharing=SharingConfig(prior="symmetric")))
+
+
+def test_deviations_start_with_the_smaller_step():
+    """make_es samples the deviation entries with sigma0 * prior_scale (pycma's CMA_stds)."""
+    from evogen_dist.driver import make_es
+
+    cfg = Config(sharing=PRIOR)
+    cfg.optimizer.popsize = 400
+    gm = build_genome_map(BODY, PRIOR)
+    population = np.array(make_es(cfg, gm, 0).ask())
+    spread = population.std(axis=0)
+    ratio = spread[gm.sigma_scale != 1.0].mean() / spread[gm.sigma_scale == 1.0].mean()
+    assert ratio == pytest.approx(PRIOR.prior_scale, rel=0.15)
+
+
+def test_held_search_then_continued_with_the_deviations_free():
+    """make_es(held=True) keeps every deviation at zero; make_es(after=held) starts from the
+    held search's mean and steps, the deviations at prior_scale times the mean step."""
+    from evogen_dist.driver import make_es
+
+    cfg = Config(sharing=PRIOR)
+    gm = build_genome_map(BODY, PRIOR)
+    deviations = gm.deviation_entries
+    held = make_es(cfg, gm, 0, held=True)
+    rng = np.random.default_rng(0)
+    target = rng.uniform(0.3, 0.7, gm.size)  # inside, where no bound biases the samples
+    for _ in range(15):
+        asked = held.ask()
+        assert np.all(np.array(asked)[:, deviations] == 0.5)
+        held.tell(asked, [float(np.sum((np.array(x) - target) ** 2)) for x in asked])
+    cfg.optimizer.popsize = 2000
+    continued = make_es(cfg, gm, 0, after=held)
+    population = np.array(continued.ask())
+    others = np.setdiff1d(np.arange(gm.size), deviations)
+    np.testing.assert_allclose(population.mean(axis=0)[others], held.result.xfavorite[others],
+                               atol=0.02)
+    np.testing.assert_allclose(population.std(axis=0)[others], held.stds, rtol=0.15)
+    np.testing.assert_allclose(population.std(axis=0)[deviations],
+                               PRIOR.prior_scale * np.mean(held.stds), rtol=0.15)
