@@ -35,11 +35,16 @@ def creature_overrides(creature: str) -> list[str]:
     return [f"creature={creature}"]
 
 
+def row_label(creature: str) -> str:
+    """A row's creature: the built-in's name, or the MJCF file's name."""
+    return Path(creature).name if creature.endswith(".xml") else creature
+
+
 def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
                    extra: list[str]) -> dict:
     """One run and its 60 s test: the test's JSON plus learning wall time (s). `creature` is
     a built-in's name or an MJCF file."""
-    label = Path(creature).name if creature.endswith(".xml") else creature
+    label = row_label(creature)
     path = folder / f"{Path(label).stem}-{sharing}-seed{seed}.h5"
     started = time.perf_counter()
     learn = subprocess.run(
@@ -140,22 +145,13 @@ def write_readme(rows: list[dict], extra: list[str], section: str) -> None:
     readme.write_text(text[:text.index(start)] + block + text[text.index(end) + len(end):])
 
 
-def load(path: Path) -> dict:
-    """Saved rows; a file from before rows carried their own command and date gets the file's."""
-    saved = json.loads(path.read_text())
-    for row in saved["rows"]:
-        row.setdefault("made_by", saved.get("command", "python bench/gaits.py"))
-        row.setdefault("date", saved.get("date", "?"))
-    return saved
-
-
 def kept_rows(out: Path, grid: list[tuple[str, str, int]], extra: list[str]) -> list[dict]:
     """--update: the rows of `out` outside `grid`, if they were made with the same overrides."""
-    saved = load(out)
+    saved = json.loads(out.read_text())
     if saved["overrides"] != extra:
         raise SystemExit(f"{out}: made with overrides {saved['overrides']}, not {extra}; "
                          "--update keeps rows of the same budget only")
-    labels = {(Path(c).name if c.endswith(".xml") else c, s, k) for c, s, k in grid}
+    labels = {(row_label(c), s, k) for c, s, k in grid}
     return [r for r in saved["rows"] if (r["creature"], r["sharing"], r["seed"]) not in labels]
 
 
@@ -183,7 +179,7 @@ def main() -> None:
     command = " ".join(["python bench/gaits.py", *sys.argv[1:]])
     extra = [f"optimizer.max_generations={args.generations}"] if args.generations else []
     if args.table_only:
-        saved = load(out)
+        saved = json.loads(out.read_text())
         write_readme(saved["rows"], saved["overrides"], args.section)
         print(table(saved["rows"]))
         return

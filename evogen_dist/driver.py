@@ -88,15 +88,16 @@ def make_es(cfg: Config, genome_map: GenomeMap, restart: int, *, held: bool = Fa
     mean, sigma0, stds = genome_map.start_mean(o.x0), o.sigma0, genome_map.sigma_scale
     if held:
         options["fixed_variables"] = {int(d): ZERO_DEVIATION for d in deviations}
-        stds = np.ones(genome_map.size)
+        stds = None
     elif after is not None:
         mean = np.clip(after.result.xfavorite, 0.0, 1.0)
         steps = np.zeros(genome_map.size)
+        # after.stds has the held search's free entries, in genome order
         steps[np.setdiff1d(np.arange(genome_map.size), deviations)] = after.stds
-        steps[deviations] = cfg.sharing.prior_scale * np.mean(after.stds)
+        steps[deviations] = genome_map.prior_scale * np.mean(after.stds)
         sigma0 = float(np.median(steps))
         stds = steps / sigma0
-    if np.any(stds != 1.0):
+    if stds is not None and np.any(stds != 1.0):
         options["CMA_stds"] = stds.tolist()
     with warnings.catch_warnings():  # pycma 4 deprecates fixed_variables, yet supports it
         warnings.filterwarnings("ignore", "genotype-phenotype", DeprecationWarning)

@@ -66,8 +66,7 @@ class GenomeMap:
     deviation: (J, 4) genome entry of the joint's own deviation from the copied parameter,
         or -1 (sharing.prior=mirrored only).
     clip_lower, clip_upper: (4,) bounds of a, omega, theta, lambda once a deviation is added.
-    sigma_scale: (D,) each entry's initial step as a multiple of sigma0 (prior_scale for the
-        deviations, used when a search starts with them free).
+    prior_scale: a deviation's initial step as a multiple of sigma0 (sharing.prior_scale).
     """
 
     names: tuple[str, ...]
@@ -81,7 +80,7 @@ class GenomeMap:
     deviation: NDArray
     clip_lower: NDArray
     clip_upper: NDArray
-    sigma_scale: NDArray
+    prior_scale: float
 
     @property
     def size(self) -> int:
@@ -91,6 +90,14 @@ class GenomeMap:
     def deviation_entries(self) -> NDArray:
         """Sorted genome entries that are deviations (sharing.prior=mirrored), maybe none."""
         return np.sort(self.deviation[self.deviation != _FIXED])
+
+    @property
+    def sigma_scale(self) -> NDArray:
+        """(D,) each entry's initial step as a multiple of sigma0: prior_scale for the
+        deviations (when a search starts with them free), 1 for the rest."""
+        scale = np.ones(self.size)
+        scale[self.deviation_entries] = self.prior_scale
+        return scale
 
     def start_mean(self, x0: float) -> NDArray:
         """(D,) initial CMA-ES mean: x0 for every entry, zero deviation (0.5) for deviations."""
@@ -148,7 +155,6 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
     names: list[str] = []
     lower: list[float] = []
     upper: list[float] = []
-    sigma_scale: list[float] = []
 
     def add(name: str, kind: str, *, deviation: bool = False) -> int:
         lo, hi = sharing.bounds[kind]
@@ -157,7 +163,6 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
         names.append(name)
         lower.append(lo)
         upper.append(hi)
-        sigma_scale.append(sharing.prior_scale if deviation else 1.0)
         return len(names) - 1
 
     free = [k for k in PARAM_KINDS if k in sharing.free]
@@ -216,7 +221,7 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
         names=tuple(names), lower=np.array(lower), upper=np.array(upper), source=source,
         fixed=fixed, phase_source=phase_source, phase_fixed=phase_fixed, flip=flip,
         deviation=deviation, clip_lower=clip_lower, clip_upper=clip_upper,
-        sigma_scale=np.array(sigma_scale))
+        prior_scale=sharing.prior_scale)
 
 
 def _reference_leg(body: BodyLike, sharing: SharingConfig) -> LegLike:
