@@ -79,7 +79,8 @@ def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None
     states[0] = start
     with tqdm(total=n_steps, unit="step", unit_scale=True, desc="replay", leave=False,
               disable=not progress) as bar:
-        episode = sim.run(start, ctrl, states=states[1:], progress=bar.update)
+        episode = sim.run(start, ctrl, states=states[1:], period=signals.gait_period(params),
+                          progress=bar.update)
     done = round(episode.simulated / dt)
     return Replay(episode, states[:done + 1], ctrl, body, dt)
 
@@ -118,6 +119,7 @@ class GaitReport:
     heading_deg: float  # direction of travel, atan2(drift, distance)
     yaw_change_deg: float | None  # the root's heading at the end (or fall) minus at the start
     max_abs_yaw_deg: float | None  # largest |heading change| until the end (or fall)
+    turn_rate_deg_min: float | None  # the yaw's trend over the second half (rollout.turn_rate)
     fell: bool
     fall_time_s: float | None
     diverged: bool
@@ -150,9 +152,10 @@ def run_test(run: Run, cand: Candidate, *, seconds: float = DEFAULT_TEST_S,
     speed = ep.distance / ended if ended > 0 else 0.0
     forward = ep.distance > 0
     if ep.diverged:
-        yaw_change = max_yaw = None
+        yaw_change = max_yaw = turn_rate = None
     else:  # until the end: the heading of a fallen body is meaningless
         yaw_change, max_yaw = math.degrees(ep.heading), math.degrees(ep.max_yaw)
+        turn_rate = math.degrees(ep.turn_rate) * 60.0
     drift_ratio = abs(ep.drift) / ep.distance if forward else None
     cot = ep.work / (body.mass * GRAVITY * ep.distance) if forward else None
     speed_bl = speed / body.body_length
@@ -172,7 +175,8 @@ def run_test(run: Run, cand: Candidate, *, seconds: float = DEFAULT_TEST_S,
         distance_m=ep.distance, drift_m=ep.drift, speed_m_s=speed,
         body_length_m=body.body_length, speed_bl_s=speed_bl, drift_ratio=drift_ratio,
         heading_deg=math.degrees(math.atan2(ep.drift, ep.distance)),
-        yaw_change_deg=yaw_change, max_abs_yaw_deg=max_yaw, fell=ep.fell,
+        yaw_change_deg=yaw_change, max_abs_yaw_deg=max_yaw, turn_rate_deg_min=turn_rate,
+        fell=ep.fell,
         fall_time_s=ep.fall_time if ep.fell else None, diverged=ep.diverged,
         max_height_m=ep.max_height, work_j=ep.work, mass_kg=body.mass,
         cost_of_transport=cot, logged_distance_m=cand.distance,
@@ -201,6 +205,8 @@ def format_test(result: GaitReport) -> str:
         f"  heading          travel {r.heading_deg:+.1f} deg, yaw change{until} "
         f"{opt(r.yaw_change_deg, '+.1f', ' deg')} (largest "
         f"{opt(r.max_abs_yaw_deg, '.1f', ' deg')}), drift ratio {opt(r.drift_ratio, '.3f')}",
+        f"  turning          {opt(r.turn_rate_deg_min, '+.1f', ' deg/min')} over the second "
+        f"half",
         f"  fell             {fell}",
         f"  diverged         {'yes' if r.diverged else 'no'}",
         f"  energy           work {r.work_j:.1f} J, cost of transport "

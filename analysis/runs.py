@@ -59,21 +59,26 @@ class Candidate:
     diverged: bool
     is_best: bool
     joint_params: NDArray[np.float64] | None  # (J, 5) a, omega, theta, lambda, center
+    is_gait: bool = False  # the run's chosen gait (validated or not)
 
     @property
     def label(self) -> str:
-        best = "best, " if self.is_best else ""
-        return f"{best}generation {self.generation}, index {self.index}"
+        roles = [role for role, on in (("gait", self.is_gait), ("best", self.is_best)) if on]
+        return ", ".join([*roles, f"generation {self.generation}, index {self.index}"])
 
 
 def candidate(run: Run, generation: int | None = None, index: int | None = None) -> Candidate:
-    """The best candidate (both None) or candidate (generation, index) of `run`."""
+    """The run's gait (both None; the best candidate if the run chose none) or candidate
+    (generation, index) of `run`."""
     require_generations(run)
-    best = run.best
+    best, gait = run.best, run.gait
     if generation is None and index is None:
-        if best is None:
+        if gait is not None:
+            generation, index = gait.generation, gait.index
+        elif best is None:
             raise AnalysisError(f"{run.path}: no best candidate (every candidate diverged)")
-        generation, index = best.generation, best.index
+        else:
+            generation, index = best.generation, best.index
     elif generation is None or index is None:
         raise AnalysisError("--generation and --index: expected both or neither, got one")
     g_count, p_count = run.costs.shape
@@ -89,7 +94,8 @@ def candidate(run: Run, generation: int | None = None, index: int | None = None)
         cost=float(run.costs[generation, index]), terms=run.terms[generation, index].copy(),
         distance=float(run.distance[generation, index]),
         fell=bool(run.fell[generation, index]), diverged=bool(run.diverged[generation, index]),
-        is_best=is_best, joint_params=best.joint_params.copy() if is_best else None)
+        is_best=is_best, joint_params=best.joint_params.copy() if is_best else None,
+        is_gait=gait is not None and (gait.generation, gait.index) == (generation, index))
 
 
 def find_run_files(paths: list[str]) -> tuple[list[Path], list[Path]]:

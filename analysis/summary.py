@@ -52,6 +52,11 @@ def summarize(run: Run, *, with_body: bool = True) -> dict:
         "versions": {k: " ".join(str(h.versions[k]).split())
                      for k in ("evogen-dist", "mujoco", "cma", "mpi") if k in h.versions},
         "best": None,
+        "gait": None if run.gait is None else {
+            "generation": run.gait.generation, "index": run.gait.index,
+            "cost": float(run.costs[run.gait.generation, run.gait.index]),
+            "validated": run.gait.validated, "tried": run.gait.tried,
+            "validation_s": cfg.validation.seconds},
     }
     if best is not None:
         distance = float(run.distance[best.generation, best.index])
@@ -120,6 +125,14 @@ def format_summary(s: dict) -> str:
             + (f" = {best['speed_bl_s']:.2f} body lengths/s (body {best['body_length_m']:.3f} m)"
                if "speed_bl_s" in best else ""),
         ]
+    gait = s["gait"]
+    if gait is not None:
+        how = (f"the cheapest that stays up and straight for {gait['validation_s']:g} s "
+               f"({gait['tried']} tried in order of cost)" if gait["validated"] else
+               f"the best; none of {gait['tried']} tried stays up and straight for "
+               f"{gait['validation_s']:g} s" if gait["tried"] else "the best (not validated)")
+        lines.append(f"gait      generation {gait['generation']}, index {gait['index']}, cost "
+                     f"{gait['cost']:.4f}: {how}")
     time_line = f"time      {_clock(s['wall_time_s'])} wall time"
     if s["mean_generation_s"] is not None:
         time_line += f", {s['mean_generation_s']:.2f} s per generation"

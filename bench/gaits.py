@@ -137,8 +137,9 @@ def write_readme(rows: list[dict], extra: list[str], section: str) -> None:
     block = (
         f"{start}\n## {heading}\n\n"
         f"Each row: {how} ({budget}) on a 2-core machine, then `evogen-analyze test RUN.h5 "
-        f"--seconds 60` (pass: no fall, at least 1 body length/s, sideways drift <= 0.25 of "
-        f"the distance, yaw within 45°). Means ± std over seeds; made by {provenance(rows)}."
+        f"--seconds 60` of the run's gait (pass: no fall, at least 1 body length/s, sideways "
+        f"drift <= 0.25 of the distance, yaw within 45°). Means ± std over seeds; made by "
+        f"{provenance(rows)}."
         f"\n\n{table(rows)}\n{end}")
     if start not in text:
         raise SystemExit(f"README.md: no {start} ... {end} section to write the table into")

@@ -13,6 +13,14 @@ defaults:
 seed: 0
 resume: null  # path of a run file to continue
 
+# The run's gait: the lowest-cost of its 16 best candidates that, for 60 s from every perturbed
+# start of the learning episodes, never falls and keeps its heading (the 60 s test's limits).
+validation:
+  candidates: 16
+  seconds: 60.0
+  max_drift_ratio: 0.25
+  max_yaw_deg: 45.0
+
 run:
   path: runs/${creature.name}-${sharing.mode}-seed${seed}.h5
   overwrite: false

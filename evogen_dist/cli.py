@@ -20,7 +20,9 @@ from typing import Any  # noqa: E402
 PROG = "evogen-dist"
 # Overrides a resumed run may change; anything else must equal the logged run's value.
 RESUMABLE_CHANGES = ("resume", "optimizer.max_generations", "optimizer.max_evaluations",
-                     "optimizer.max_wall_time", "sim.threads", "run.overwrite")
+                     "optimizer.max_wall_time", "sim.threads", "run.overwrite",
+                     "validation.candidates", "validation.seconds",
+                     "validation.max_drift_ratio", "validation.max_yaw_deg")
 
 
 def fail(message: str) -> None:

@@ -111,6 +111,7 @@ class CostConfig:
     w_speed: float = 0.0  # s/m
     w_drift: float = 0.0  # 1/m: per metre of sideways drift
     w_heading: float = 0.0  # 1/rad: per radian of heading change (turning)
+    w_turn: float = 0.0  # s/rad: per rad/s of steady turning (the yaw's trend)
     failure_cost: float = 1000.0  # a diverged simulation's cost (finite, never NaN)
 
 
@@ -149,6 +150,18 @@ class OptimizerConfig:
 
 
 @dataclass
+class ValidationConfig:
+    """Choosing the run's gait at its end (evogen_dist/validate.py): the lowest-cost of the
+    `candidates` best that, over `seconds` from every perturbed start of the learning
+    episodes, never falls and keeps its heading."""
+
+    candidates: int = 16  # how many of the lowest-cost candidates are tried; 0: the best is it
+    seconds: float = 60.0  # s per validation episode
+    max_drift_ratio: float = 0.25  # |sideways drift| / forward distance
+    max_yaw_deg: float = 45.0  # largest |heading change|, degrees
+
+
+@dataclass
 class RunConfig:
     """Where the run is logged."""
 
@@ -166,6 +179,7 @@ class Config:
     cost: CostConfig = field(default_factory=CostConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
+    validation: ValidationConfig = field(default_factory=ValidationConfig)
     run: RunConfig = field(default_factory=RunConfig)
 
 
@@ -257,7 +271,7 @@ def check(cfg: Config) -> Config:
     for key in ("w_distance", "d_min"):
         _positive(f"cost.{key}", getattr(c, key))
     for key in ("w_jump", "jump_margin", "w_fall", "w_energy", "w_speed", "w_drift",
-                "w_heading", "failure_cost"):
+                "w_heading", "w_turn", "failure_cost"):
         _positive(f"cost.{key}", getattr(c, key), allow_zero=True)
     _positive("cost.target_speed", c.target_speed, allow_zero=True)
     if not 0.0 < c.fall_height < 1.0:
@@ -293,6 +307,11 @@ def check(cfg: Config) -> Config:
     _positive("optimizer.tolx", o.tolx, allow_zero=True)
     if o.restarts < 0:
         raise ConfigError(f"optimizer.restarts: expected an integer >= 0, got {o.restarts}")
+    v = cfg.validation
+    if v.candidates < 0:
+        raise ConfigError(f"validation.candidates: expected an integer >= 0, got {v.candidates}")
+    for key in ("seconds", "max_drift_ratio", "max_yaw_deg"):
+        _positive(f"validation.{key}", getattr(v, key))
     if not cfg.run.path:
         raise ConfigError("run.path: expected a file path, got an empty string")
     return cfg

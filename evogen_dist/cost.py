@@ -1,6 +1,7 @@
-"""Episode summaries -> cost terms: Eq. 5 of the paper plus energy, speed and drift. Pure.
+"""Episode summaries -> cost terms: Eq. 5 of the paper plus energy, speed, drift, turning. Pure.
 
     C = w_d / max(d, d_min) + w_j j + w_b b + w_e CoT + w_v |v - v*| + w_y |y| + w_psi psi
+        + w_r |r|
 
 d: forward displacement of the root along +x (m) during the episode, floored at d_min so that
    standing still or walking backwards costs w_d / d_min, large but finite.
@@ -12,6 +13,9 @@ v: mean forward speed d / T (m/s); v* the configured target speed.
 y: sideways drift of the root (m).
 psi: the largest change of heading, max over t of |yaw(t) - yaw(0)| of the root (rad,
    unwrapped: a full circle costs 2 pi), what the 60 s test's heading check measures.
+r: the turn rate (rad/s), the yaw's trend over whole gait periods (rollout.turn_rate). A
+   turn too slow to show in psi within the episode adds up over the 60 s test: w_r is the
+   horizon (s) over which it is weighed like psi.
 A diverged simulation gets only the `failure` term, `cost.failure_cost`.
 """
 
@@ -23,7 +27,8 @@ from numpy.typing import NDArray
 from evogen_dist.config import CostConfig
 from evogen_dist.rollout import Episode
 
-TERM_NAMES = ("distance", "jump", "fall", "energy", "speed", "drift", "heading", "failure")
+TERM_NAMES = ("distance", "jump", "fall", "energy", "speed", "drift", "heading", "turn",
+              "failure")
 GRAVITY = 9.81  # m/s^2
 
 
@@ -47,6 +52,7 @@ def episode_terms(episode: Episode, *, duration: float, standing_height: float, 
         cost.w_speed * speed_error,
         cost.w_drift * abs(episode.drift),
         cost.w_heading * episode.max_yaw,
+        cost.w_turn * abs(episode.turn_rate),
         0.0,
     )
     return terms

@@ -36,9 +36,10 @@ from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered
 from evogen_dist.config import Config
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluation, Evaluator
-from evogen_dist.runlog import Best, Generation, Run, RunHeader, RunWriter
+from evogen_dist.runlog import Best, Gait, Generation, Run, RunHeader, RunWriter
 from evogen_dist.sharing import ZERO_DEVIATION, GenomeMap
 from evogen_dist.stopping import StopRequest, ignore_stop_signals
+from evogen_dist.validate import choose_gait
 
 log = logging.getLogger("evogen_dist")
 
@@ -210,6 +211,7 @@ class Master:
         restart, es = 0, make_es(cfg, genome_map, 0, held=switch > 0)
         generation, evaluations = 0, 0
         reason = "max_generations"
+        history: list[Generation] = []  # every generation so far, for choosing the gait
         while generation < o.max_generations:
             if generation == switch > 0:
                 es = make_es(cfg, genome_map, restart, after=es)
@@ -232,6 +234,7 @@ class Master:
                         "CMA-ES asks for on replay (another numpy, BLAS or package version?); "
                         "the run cannot be continued bitwise")
                 es.tell(asked, record.costs.tolist())
+                history.append(record)
                 generation += 1
                 evaluations += len(candidates)
                 continue
@@ -246,12 +249,13 @@ class Master:
                 best_cost = float(ev.costs[i_best])
                 improved = self.best = self.best_record(generation, i_best, candidates[i_best],
                                                         best_cost, ev.terms[i_best])
-            writer.append(Generation(
+            record = Generation(
                 genomes=candidates, costs=ev.costs, terms=ev.terms, diverged=ev.diverged,
                 fell=ev.fell, distance=ev.distance, eval_time_s=ev.eval_time_s,
                 rank=gathered.rank, mean=np.asarray(es.gp.pheno(es.mean), dtype=np.float64),
-                sigma=float(es.sigma), wall_time_s=wall, elapsed_s=progress.elapsed()),
-                improved)
+                sigma=float(es.sigma), wall_time_s=wall, elapsed_s=progress.elapsed())
+            writer.append(record, improved)
+            history.append(record)
             log.info(progress.line(generation, evaluations + len(candidates), ev,
                                    float(es.sigma), best_cost, wall))
             generation += 1
@@ -268,19 +272,43 @@ class Master:
             if o.max_wall_time and progress.elapsed() >= o.max_wall_time:
                 reason = "max_wall_time"
                 break
+        gait = self.choose_gait(history)
+        if gait is not None:
+            writer.set_gait(gait)
         writer.set_status("finished", reason)
-        self.summary(writer, reason)
+        self.summary(writer, reason, gait)
         return EXIT_OK
 
-    def summary(self, writer: RunWriter, reason: str) -> None:
+    def choose_gait(self, history: list[Generation]) -> Gait | None:
+        """The run's gait (evogen_dist/validate.py), on rank 0 alone."""
+        if not history:
+            return None
+        v = self.cfg.validation
+        if v.candidates:
+            starts = len(self.evaluator.perturbed_starts) or 1
+            log.info("validating up to %d of the best candidates: %g s from %d start%s",
+                     v.candidates, v.seconds, starts, "s" if starts > 1 else "")
+        return choose_gait(self.evaluator, np.stack([h.genomes for h in history]),
+                           np.stack([h.costs for h in history]),
+                           np.stack([h.diverged for h in history]))
+
+    def summary(self, writer: RunWriter, reason: str, gait: Gait | None) -> None:
         best = self.best
-        if best is None:
+        if best is None or gait is None:
             log.info("finished (%s); no candidate without divergence", reason)
             return
         terms = ", ".join(f"{n} {v:.4g}" for n, v in zip(self.evaluator.term_names, best.terms)
                           if v)
         log.info("finished (%s): best cost %.4f (%s) at generation %d, candidate %d", reason,
                  best.cost, terms, best.generation, best.index)
+        v = self.cfg.validation
+        if gait.validated:
+            log.info("gait: generation %d, candidate %d: the cheapest that stays up and "
+                     "straight for %g s (%d tried in order of cost)", gait.generation,
+                     gait.index, v.seconds, gait.tried)
+        elif v.candidates:
+            log.info("gait: the best; none of the %d best candidates stayed up and straight "
+                     "for %g s from every start", gait.tried, v.seconds)
         log.info("run file: %s", writer.path)
         log.info("analyse:  evogen-analyze summary %s", writer.path)
 

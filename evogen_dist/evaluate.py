@@ -107,10 +107,12 @@ class Evaluator:
             plans.append(EpisodePlan(n, n * dt, nominal))
         rng = np.random.default_rng(sim.perturbation_seed)
         dofs = self.model.jnt_dofadr[self.model.actuator_trnid[:, 0]]
+        self.perturbed_starts: list[NDArray] = []  # (nstate,) each
         for _ in range(sim.perturbations):
             qvel = creature.init_qvel.copy()
             qvel[dofs] += rng.normal(0.0, sim.perturbation_scale, size=dofs.size)
             state = self.simulators[0].initial_state(creature.init_qpos, qvel)
+            self.perturbed_starts.append(state)
             plans.append(EpisodePlan(self.n_steps, self.n_steps * dt, state))
         return plans
 
@@ -124,10 +126,12 @@ class Evaluator:
 
     def targets(self, genomes: NDArray, n_steps: int | None = None) -> NDArray:
         """(..., D) genomes -> (..., T, nu) actuator targets: center + f(t), clipped to the
-        joint range."""
+        joint range, for n_steps physics steps (the longest episode's by default)."""
         n = len(self.times) if n_steps is None else n_steps
+        dt = self.model.opt.timestep
+        times = self.times[:n] if n <= len(self.times) else np.arange(n) * dt
         c = self.creature
-        return signals.targets(self.joint_params(genomes), self.times[:n], self.cfg.signal,
+        return signals.targets(self.joint_params(genomes), times, self.cfg.signal,
                                center=c.center, lower=c.joint_range[:, 0],
                                upper=c.joint_range[:, 1])
 
@@ -152,6 +156,7 @@ class Evaluator:
         distance, seconds = np.empty(n), np.empty(n)
         c = self.creature
         ctrls = None
+        periods = signals.gait_period(self.joint_params(genomes))  # (n,) s, for the turn rate
         for i, genome in enumerate(genomes):
             start = time.perf_counter()
             try:
@@ -161,7 +166,7 @@ class Evaluator:
                 per_episode = np.empty((len(self.episodes), len(TERM_NAMES)))
                 for e, plan in enumerate(self.episodes):
                     episode = sim.run(plan.initial_state, ctrl[:plan.n_steps],
-                                      states=states[:plan.n_steps])
+                                      states=states[:plan.n_steps], period=periods[i])
                     per_episode[e] = episode_terms(
                         episode, duration=plan.duration, standing_height=c.standing_height,
                         mass=c.mass, cost=self.cfg.cost)

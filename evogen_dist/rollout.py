@@ -46,6 +46,7 @@ class Episode:
     drift: float  # m, root displacement along y at the end
     heading: float  # rad, change of the root's yaw at the end, unwrapped (+: turned left)
     max_yaw: float  # rad, largest |change of the root's yaw| until the end
+    turn_rate: float  # rad/s, the yaw's trend over the episode's second half (see turn_rate)
     max_height: float  # m, highest root z until the end
     fell: bool
     fall_time: float  # s, when the fall rule first held; else the end (planned, or divergence)
@@ -60,6 +61,24 @@ def yaw(quats: NDArray) -> NDArray:
     (w, x, y, z): the body x axis' angle about world z."""
     w, x, y, z = np.moveaxis(quats, -1, 0)
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def turn_rate(turned: NDArray, dt: float, period: float | None) -> float:
+    """rad/s, the trend of the yaw changes turned (S,) after steps of dt s, without the twist
+    within a stride: the mean over the last gait period minus the mean over the period k
+    whole periods before, over k periods, for the largest k that fits in the second half of
+    the episode. A periodic twist cancels; a steady turn remains. Without a period, or with
+    less than one period in that half, it is the end's yaw change over the episode's length.
+    """
+    steps = len(turned)
+    per = 0 if period is None else period / dt  # steps per period
+    k = int(0.5 * steps // per) if per >= 1 else 0
+    if k == 0:
+        return float(turned[-1] / (steps * dt))
+    window, shift = round(per), round(k * per)
+    late = turned[steps - window:].mean()
+    early = turned[steps - window - shift:steps - shift].mean()
+    return float((late - early) / (shift * dt))
 
 
 def _limits(ranges: NDArray, limited: NDArray) -> tuple[NDArray, NDArray]:
@@ -115,9 +134,11 @@ class Simulator:
         return state
 
     def run(self, initial_state: NDArray, ctrl: NDArray, *, states: NDArray | None = None,
+            period: float | None = None,
             progress: Callable[[int], object] | None = None) -> Episode:
         """Simulate ctrl (T, nu) from initial_state (nstate,); fills states (T, nstate) if
         given (else an internal buffer) with the state after every simulated step.
+        period: s, the gait's period, over whose multiples Episode.turn_rate is measured.
         `progress(n)` is called after each chunk of n steps.
 
         Stepping stops after a chunk whose last state is diverged, or (early stop) fallen; a
@@ -150,7 +171,7 @@ class Simulator:
                 break
             start = chunk[-1:]
             warm = self.data.qacc_warmstart.reshape(1, -1).copy()
-        return self._summarise(initial_state, ctrl[:done], states[:done], diverged)
+        return self._summarise(initial_state, ctrl[:done], states[:done], diverged, period)
 
     def _sensors(self, n_steps: int) -> NDArray:
         """(1, n_steps, nsensordata) scratch output for rollout (the built-ins have none)."""
@@ -189,9 +210,9 @@ class Simulator:
         return int(np.argmax(bad))
 
     def _summarise(self, initial_state: NDArray, ctrl: NDArray, states: NDArray,
-                   diverged: bool) -> Episode:
+                   diverged: bool, period: float | None) -> Episode:
         """The Episode of ctrl (S, nu) stepped from initial_state into states (S, nstate),
-        whose last state is diverged if `diverged`."""
+        whose last state is diverged if `diverged`, of a gait with `period` s."""
         dt = self._dt
         simulated = len(states) * dt
         healthy = self._first_diverged(initial_state, states) if diverged else len(states)
@@ -199,7 +220,7 @@ class Simulator:
         end = int(np.argmax(fallen)) + 1 if healthy and fallen.any() else 0
         root = self._qpos
         if diverged and not end:  # diverged before any fall
-            return Episode(distance=0.0, drift=0.0, heading=0.0, max_yaw=0.0,
+            return Episode(distance=0.0, drift=0.0, heading=0.0, max_yaw=0.0, turn_rate=0.0,
                            max_height=float(initial_state[root + 2]), fell=False,
                            fall_time=healthy * dt, diverged=True, work=0.0, simulated=simulated)
         fell = end > 0
@@ -211,6 +232,7 @@ class Simulator:
             drift=float(final[root + 1] - initial_state[root + 1]),
             heading=float(turned[-1]),
             max_yaw=float(np.abs(turned).max()),
+            turn_rate=turn_rate(turned, dt, period),
             max_height=float(states[:end, root + 2].max()),
             fell=fell,
             fall_time=end * dt if fell else simulated,

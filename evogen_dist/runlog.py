@@ -106,6 +106,16 @@ class Best:
     ctrl: NDArray[np.float64]  # (T, nu) actuator targets at every physics step, rad
 
 
+@dataclass(frozen=True)
+class Gait:
+    """The candidate the run delivers, chosen once the run finished (evogen_dist/validate)."""
+
+    generation: int
+    index: int  # in that generation's population
+    validated: bool  # it passed the long validation episodes (else: the lowest cost)
+    tried: int  # candidates replayed to choose it
+
+
 _GENERATION_FIELDS = tuple(f.name for f in fields(Generation))
 _BEST_FIELDS = tuple(f.name for f in fields(Best))
 _ROW_NAMES = (*_GENERATION_FIELDS, "best_cost")  # datasets with one row per generation
@@ -162,7 +172,7 @@ class RunWriter:
         self._slots = {slot: {name: file[slot][name] for name in (*_BEST_FIELDS, "checksum")}
                        for slot in ("best", "best_previous")}
         self._scalars = {name: file[name] for name in
-                         ("n_generations", "heartbeat", "status", "status_reason")}
+                         ("n_generations", "heartbeat", "status", "status_reason", "gait")}
         self._n = n_generations
         self._best = best
         self._durable = durable
@@ -267,6 +277,16 @@ class RunWriter:
         self._flush()
         self._n, self._best = g + 1, current
 
+    def set_gait(self, gait: Gait) -> None:
+        """Record the run's gait, a candidate of a complete generation."""
+        if not (0 <= gait.generation < self._n and 0 <= gait.index < self._header.popsize):
+            raise ValueError(f"gait: generation {gait.generation}, index {gait.index} is not "
+                             f"a logged candidate ({self._n} generations of "
+                             f"{self._header.popsize})")
+        _write(self._scalars["gait"], np.array(
+            [gait.generation, gait.index, gait.validated, gait.tried], np.int64))
+        self._flush()
+
     def set_status(self, status: str, reason: str = "") -> None:
         """Record "running", "finished", "interrupted" (resumable) or "failed" (an evaluation
         raised), with a reason (<= 1 KiB of UTF-8)."""
@@ -338,6 +358,7 @@ class Run:
     elapsed_s: NDArray[np.float64]  # (G,) s
     best_cost: NDArray[np.float64]  # (G,) best cost so far after each generation
     best: Best | None
+    gait: Gait | None  # chosen when the run finished; None before (or a resume drops it)
     status: str  # as stored: "running", "finished", "interrupted" or "failed"
     status_reason: str
     heartbeat: float  # s since the Unix epoch: the writer's last commit or status change
@@ -463,6 +484,8 @@ def _write_layout(file: h5py.File, header: RunHeader) -> None:
     file.create_dataset("status", data=_fixed_string("running", _STATUS_BYTES))
     file.create_dataset("status_reason", data=b"",
                         dtype=h5py.string_dtype("utf-8", _REASON_BYTES))
+    file.create_dataset("gait", data=np.full(4, -1, np.int64)).attrs["columns"] = (
+        "generation, index, validated, tried")
 
     best = file.create_group("best")
     best.attrs["regulator"] = header.regulator
@@ -705,6 +728,7 @@ def _read_snapshot(file: h5py.File, path: Path) -> dict[str, Any]:
     snapshot.update(
         header=_read_header(file),
         best=_read_best(file, n),
+        gait=_read_gait(file, n),
         writer_host=str(file.attrs["writer_host"]),
         writer_pid=int(file.attrs["writer_pid"]),
         _writer_start_ticks=int(file.attrs["writer_start_ticks"]),
@@ -755,6 +779,16 @@ def _read_best(file: h5py.File, n_generations: int) -> Best | None:
     if moved_on:
         raise _Unsettled("the best so far changed while reading")
     return None
+
+
+def _read_gait(file: h5py.File, n_generations: int) -> Gait | None:
+    """The run's gait, if chosen (files from before the gait was recorded have none)."""
+    if "gait" not in file:
+        return None
+    generation, index, validated, tried = (int(v) for v in file["gait"][()])
+    if not 0 <= generation < n_generations:
+        return None
+    return Gait(generation, index, bool(validated), tried)
 
 
 def _strings(dataset: h5py.Dataset) -> tuple[str, ...]:

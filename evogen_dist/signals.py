@@ -115,3 +115,9 @@ def targets(params: NDArray, t: NDArray, signal: SignalConfig, *, center: NDArra
     np.maximum(f, lower[:, None], out=f)
     np.minimum(f, upper[:, None], out=f)
     return np.ascontiguousarray(np.swapaxes(f, -1, -2))
+
+
+def gait_period(params: NDArray) -> NDArray:
+    """(...) s, the period 2 pi / omega of the slowest joint of params (..., J, >= 2) (column 1
+    omega, rad/s): the gait's period when one frequency drives every joint."""
+    return 2.0 * np.pi / np.asarray(params)[..., 1].min(axis=-1)

@@ -89,6 +89,11 @@ def test_summary_text_and_json(run_path, run, sweep):
     assert s["best"]["terms"]["distance"] == run.best.terms[0]
     assert s["wall_time_s"] == run.elapsed_s[-1]
     assert s["n_ranks"] == 1 and s["popsize"] == 6
+    gait = run.gait
+    assert s["gait"] == {"generation": gait.generation, "index": gait.index,
+                         "cost": run.costs[gait.generation, gait.index],
+                         "validated": gait.validated, "tried": gait.tried, "validation_s": 60.0}
+    assert f"gait      generation {gait.generation}, index {gait.index}" in proc.stdout
 
     mpi = json.loads(analyze("summary", sweep / "mirrored-seed0" / "run.h5", "--json").stdout)
     assert mpi["n_ranks"] == 2 and mpi["sharing"] == "mirrored"
@@ -205,15 +210,21 @@ def test_sixty_seconds_and_the_exit_code(run_path, run):
     assert proc.returncode in (0, 1), proc.stderr
     result = json.loads(proc.stdout)
     assert result["planned_s"] == pytest.approx(60.0)
+    gait = run.gait  # what the test replays by default: the run's gait
+    assert (result["generation"], result["index"]) == (gait.generation, gait.index)
+    assert result["candidate"].startswith("gait, ")
     assert result["passed"] == (proc.returncode == 0)
     assert result["body_length_m"] > 0.3 and result["mass_kg"] > 0
     if not result["fell"]:
         assert result["simulated_s"] == pytest.approx(60.0)
         assert result["speed_m_s"] == pytest.approx(result["distance_m"] / 60.0)
     assert set(result["checks"]) >= {"no fall", "speed", "drift", "heading"}
+    if not result["diverged"]:
+        assert np.isfinite(result["turn_rate_deg_min"])
 
     text = analyze("test", run_path)
     assert ("PASS" if text.returncode == 0 else "FAIL") == text.stdout.strip().splitlines()[-1]
+    assert "turning" in text.stdout and "deg/min" in text.stdout
 
     # Thresholds decide the exit code: lax ones pass over the learning episode (the best moved
     # forward), an impossible speed fails.

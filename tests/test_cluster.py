@@ -18,8 +18,8 @@ from evogen_dist.runlog import open_run
 
 def costs_and_genomes(path):
     with open_run(path) as run:
-        assert run.status == "finished"
-        return run.genomes.copy(), run.costs.copy(), run.terms.copy()
+        assert run.status == "finished" and run.gait is not None
+        return run.genomes.copy(), run.costs.copy(), run.terms.copy(), run.gait
 
 
 def test_same_run_on_one_two_and_three_ranks(workdir):
@@ -29,13 +29,14 @@ def test_same_run_on_one_two_and_three_ranks(workdir):
         proc = run_cli([*TINY, "seed=0", f"run.path={path}"], ranks=ranks)
         assert proc.returncode == 0, proc.stderr
         results[ranks] = costs_and_genomes(path)
-    genomes, costs, terms = results[None]
+    genomes, costs, terms, gait = results[None]
     assert genomes.shape == (3, 6, 40) and costs.shape == (3, 6)
     assert np.all(np.isfinite(costs))
     for ranks in (2, 3):
         np.testing.assert_array_equal(results[ranks][0], genomes)
         np.testing.assert_array_equal(results[ranks][1], costs)
         np.testing.assert_array_equal(results[ranks][2], terms)
+        assert results[ranks][3] == gait
     with open_run(workdir / "n3.h5") as run:
         assert sorted(set(run.rank.ravel().tolist())) == [0, 1, 2]
 
@@ -65,7 +66,8 @@ def test_progress_lines_and_summary(workdir):
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
     for word in ("gen    0", "evals", "best", "median", "dist", "sigma", "evals/s", "elapsed",
-                 "eta", f"evogen-analyze summary {path}", "best cost"):
+                 "eta", f"evogen-analyze summary {path}", "best cost", "validating",
+                 "gait: "):
         assert word in out, out
     assert out.count("gen ") >= 3
     assert proc.stderr.strip() == ""  # nothing stray from the other ranks
@@ -153,6 +155,8 @@ def test_kill_minus_nine_of_a_rank_ends_the_job(workdir):
     ("creature=mjcf", "creature.path"),
     ("creature=mjcf creature.path=/nonexistent.xml", "/nonexistent.xml"),
     ("sharing.prior_fraction=1.5", "sharing.prior_fraction"),
+    ("validation.candidates=-1", "validation.candidates"),
+    ("validation.seconds=0", "validation.seconds"),
 ])
 @pytest.mark.parametrize("ranks", [None, 2])
 def test_bad_input_is_one_line_exit_two_and_no_rank_left(workdir, override, key, ranks):

@@ -1,4 +1,4 @@
-"""Cost terms (Eq. 5 + energy, speed, drift) on hand-made episode summaries."""
+"""Cost terms (Eq. 5 + energy, speed, drift, turning) on hand-made episode summaries."""
 
 import pytest
 
@@ -10,8 +10,8 @@ import numpy as np
 
 
 def episode(**changes):
-    base = dict(distance=2.0, drift=0.1, heading=0.0, max_yaw=0.0, max_height=0.3, fell=False,
-                fall_time=4.0, diverged=False, work=10.0, simulated=4.0)
+    base = dict(distance=2.0, drift=0.1, heading=0.0, max_yaw=0.0, turn_rate=0.0, max_height=0.3,
+                fall_time=4.0, fell=False, diverged=False, work=10.0, simulated=4.0)
     return Episode(**{**base, **changes})
 
 
@@ -58,12 +58,17 @@ def test_heading_term_is_the_largest_yaw_change_and_a_full_circle_counts():
     assert circle == pytest.approx(2 * np.pi)
 
 
+def test_turn_term_weighs_the_turn_rate_either_way():
+    assert terms(episode(turn_rate=-0.02), w_turn=30.0)["turn"] == pytest.approx(0.6)
+    assert terms(episode(turn_rate=0.02))["turn"] == 0.0
+
+
 def test_divergence_costs_only_the_failure_cost():
     t = terms(episode(diverged=True), failure_cost=123.0)
     assert t["failure"] == 123.0 and sum(t.values()) == 123.0
 
 
 def test_aggregate_worst_and_mean():
-    per_episode = np.array([[1.0, 0, 0, 0, 0, 0, 0, 0], [0.5, 0, 5.0, 0, 0, 0, 0, 0]])
+    per_episode = np.array([[1.0, 0, 0, 0, 0, 0, 0, 0, 0], [0.5, 0, 5.0, 0, 0, 0, 0, 0, 0]])
     np.testing.assert_array_equal(aggregate(per_episode, "worst"), per_episode[1])
     np.testing.assert_array_equal(aggregate(per_episode, "mean"), per_episode.mean(axis=0))

@@ -23,7 +23,7 @@ def uninterrupted(tmp_path_factory):
     assert proc.returncode == 0, proc.stderr
     with open_run(path) as run:
         return (run.genomes.copy(), run.costs.copy(), run.terms.copy(), run.best.genome.copy(),
-                run.header.genome_names)
+                run.header.genome_names, run.gait)
 
 
 def start(path, extra=()):
@@ -72,6 +72,7 @@ def assert_same_as(reference, path):
         np.testing.assert_array_equal(run.costs, reference[1])
         np.testing.assert_array_equal(run.terms, reference[2])
         np.testing.assert_array_equal(run.best.genome, reference[3])
+        assert run.gait is not None and run.gait == reference[5]
 
 
 def test_the_runs_here_cross_the_prior_switch(uninterrupted):

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from evogen_dist.rollout import FULLPHYSICS, FallRule, Simulator
+from evogen_dist.rollout import FULLPHYSICS, FallRule, Simulator, turn_rate
 
 TABLE = """
 <mujoco>
@@ -179,3 +179,34 @@ def test_heading_is_unwrapped_past_a_half_turn():
     assert episode.heading == pytest.approx(yaw[-1], abs=1e-12)
     assert episode.max_yaw == pytest.approx(np.abs(yaw).max(), abs=1e-12)
     assert episode.heading == pytest.approx(4.0, rel=0.01)
+
+
+@pytest.mark.parametrize("period", [0.37, 0.5, 1.3])
+def test_turn_rate_keeps_a_steady_turn_and_drops_the_stride_twist(period):
+    """Yaw = a 0.01 rad/s turn + a 0.2 rad twist at the gait's period (20x the turn over a
+    period): the trend is the turn, while the end's yaw over the length is far from it."""
+    dt, n = 0.004, 1000
+    t = np.arange(1, n + 1) * dt
+    turned = 0.01 * t + 0.2 * np.sin(2 * np.pi * t / period + 0.3)
+    assert turn_rate(turned, dt, period) == pytest.approx(0.01, abs=2e-4)
+    assert abs(turned[-1] / t[-1] - 0.01) > 2e-3
+    assert turn_rate(0.2 * np.sin(2 * np.pi * t / period), dt, period) == pytest.approx(
+        0.0, abs=2e-4)
+
+
+def test_turn_rate_without_a_whole_period_in_the_second_half_is_the_mean_rate():
+    turned = np.linspace(0.001, 0.1, 100)
+    assert turn_rate(turned, 0.01, None) == pytest.approx(0.1)
+    assert turn_rate(turned, 0.01, 0.6) == pytest.approx(0.1)  # half the episode is 0.5 s
+
+
+def test_turn_rate_of_a_spinning_body_is_its_spin():
+    """2 rad/s about z, no gravity: every window measures 2 rad/s."""
+    model = table_model()
+    model.opt.gravity[:] = 0.0
+    qvel = np.zeros(model.nv)
+    qvel[5] = 2.0
+    sim = simulator(model)
+    episode = sim.run(sim.initial_state(model.qpos0, qvel), np.zeros((1000, model.nu)),
+                      period=0.3)
+    assert episode.turn_rate == pytest.approx(2.0, rel=0.01)

@@ -25,6 +25,7 @@ from evogen_dist import runlog
 from evogen_dist.runlog import (
     SCHEMA,
     Best,
+    Gait,
     Generation,
     Run,
     RunHeader,
@@ -215,6 +216,28 @@ def test_round_trip(tmp_path: Path) -> None:
         assert not run.is_live
         with pytest.raises(KeyError, match="no cost term"):
             run.term("speed")
+
+
+def test_the_gait_is_recorded_and_a_resume_drops_it(tmp_path: Path) -> None:
+    path = tmp_path / "run.h5"
+    with RunWriter.create(path, make_header()) as writer:
+        for g in range(3):
+            writer.append(make_generation(g), make_best(g) if improves(g) else None)
+        assert open_run(path).gait is None  # not chosen yet
+        with pytest.raises(ValueError, match="generation 3, index 0 is not a logged"):
+            writer.set_gait(Gait(3, 0, validated=True, tried=1))
+        with pytest.raises(ValueError, match="index 6"):
+            writer.set_gait(Gait(1, P, validated=True, tried=1))
+        writer.set_gait(Gait(1, 4, validated=False, tried=16))
+        writer.set_status("finished")
+    assert open_run(path).gait == Gait(1, 4, validated=False, tried=16)
+    writer, logged = RunWriter.resume(path)  # a resume chooses again when it finishes
+    with writer:
+        assert logged.gait == Gait(1, 4, validated=False, tried=16)
+        assert open_run(path).gait is None
+    with h5py.File(path, "a") as f:  # files from before the gait was recorded
+        del f["gait"]
+    assert open_run(path).gait is None and open_run(path).n_generations == 3
 
 
 def test_interchange_names(tmp_path: Path) -> None:

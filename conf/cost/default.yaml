@@ -1,5 +1,6 @@
 # Eq. 5: C = w_d / max(d, d_min) + w_j j + w_b b, plus energy (cost of transport), target speed,
-# drift and heading terms (energy and speed off at 0). Units and definitions: evogen_dist/cost.py.
+# drift, heading and turn-rate terms (energy, speed and turn off at 0). Units and definitions:
+# evogen_dist/cost.py.
 # Drift and heading keep gaits straight over the 60 s test, not only over the learning episode.
 w_distance: 1.0
 d_min: 0.02
@@ -13,4 +14,5 @@ target_speed: null
 w_speed: 0.0
 w_drift: 0.5
 w_heading: 1.0
+w_turn: 0.0  # s/rad, per rad/s of steady turn; 5 to 20 made gaits straighter but slower
 failure_cost: 1000.0

@@ -1,0 +1,63 @@
+"""The run's gait, chosen at its end: the lowest-cost of its best candidates that stays up and
+keeps its heading over long episodes (beyond the paper).
+
+A 4 s learning episode cannot tell a straight gait from one that turns slowly or swerves after
+20 s, and neighbouring candidates of similar cost differ there. So the `validation.candidates`
+lowest-cost candidates of the whole run are replayed, in order of cost, for
+`validation.seconds` from every perturbed start of the learning episodes (the nominal start is
+the one the 60 s test replays, so it is left out); the first that never falls, drifts at most
+`max_drift_ratio` of its distance sideways and turns at most `max_yaw_deg` from every start is
+the gait. If none does, the gait is the lowest-cost candidate, marked not validated. A pure
+function of the logged costs and genomes and the config.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from evogen_dist.config import ValidationConfig
+from evogen_dist.evaluate import Evaluator, build_simulator
+from evogen_dist.rollout import Episode
+from evogen_dist.runlog import Gait
+
+
+def ranked(costs: NDArray, diverged: NDArray, k: int) -> list[tuple[int, int]]:
+    """(generation, index) of the k lowest of costs (G, P), skipping diverged (G, P);
+    ties in the order logged."""
+    order = np.argsort(np.where(diverged, np.inf, costs), axis=None, kind="stable")
+    n_ok = int((~np.asarray(diverged, bool)).sum())
+    return [divmod(int(flat), costs.shape[1]) for flat in order[:min(k, n_ok)]]
+
+
+def stable(episode: Episode, v: ValidationConfig) -> bool:
+    """Whether a validation episode never fell, moved forward, and kept its heading."""
+    return (not episode.fell and not episode.diverged and episode.distance > 0
+            and abs(episode.drift) <= v.max_drift_ratio * episode.distance
+            and math.degrees(episode.max_yaw) <= v.max_yaw_deg)
+
+
+def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
+                diverged: NDArray) -> Gait | None:
+    """The run's gait among its logged candidates: genomes (G, P, D), costs and diverged
+    (G, P); None if every candidate diverged."""
+    cfg, creature = evaluator.cfg, evaluator.creature
+    v = cfg.validation
+    candidates = ranked(costs, diverged, max(1, v.candidates))
+    if not candidates:
+        return None
+    if v.candidates == 0:
+        return Gait(*candidates[0], validated=False, tried=0)
+    sim = build_simulator(cfg, evaluator.model, root_qposadr=creature.root_qposadr,
+                          standing_height=creature.standing_height, early_stop=True,
+                          work=False)
+    n_steps = max(1, round(v.seconds / evaluator.model.opt.timestep))
+    starts = evaluator.perturbed_starts or [evaluator.episodes[0].initial_state]
+    states = np.empty((n_steps, sim.nstate))
+    for tried, (g, i) in enumerate(candidates, start=1):
+        ctrl = evaluator.targets(genomes[g, i], n_steps)
+        if all(stable(sim.run(start, ctrl, states=states), v) for start in starts):
+            return Gait(g, i, validated=True, tried=tried)
+    return Gait(*candidates[0], validated=False, tried=len(candidates))
