@@ -36,7 +36,7 @@ from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered
 from evogen_dist.config import Config
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluation, Evaluator
-from evogen_dist.runlog import Best, Gait, Generation, Run, RunHeader, RunWriter
+from evogen_dist.runlog import Best, Gait, Generation, Run, RunHeader, RunWriter, open_run
 from evogen_dist.sharing import ZERO_DEVIATION, GenomeMap
 from evogen_dist.stopping import StopRequest, ignore_stop_signals
 from evogen_dist.validate import choose_gait
@@ -313,6 +313,21 @@ class Master:
         log.info("analyse:  evogen-analyze summary %s", writer.path)
 
 
+def check_resumable(path: str, header: RunHeader) -> None:
+    """Raise ResumeMismatch, before the file is touched, if the run at `path` logged other
+    genome entries or cost terms than this version of evogen-dist makes."""
+    with open_run(path) as logged:
+        old = logged.header
+    for name, what in (("genome_names", "genome entries"), ("term_names", "cost terms")):
+        before, now = tuple(getattr(old, name)), tuple(getattr(header, name))
+        if before != now:
+            shown = (f"({', '.join(before)}) where this one makes ({', '.join(now)})"
+                     if name == "term_names" else f"{len(before)}, this one makes {len(now)}")
+            raise ResumeMismatch(
+                f"resume: {path} logs {what} {shown}; continue it with the evogen-dist that "
+                f"started it (logged version: {old.versions.get('evogen-dist', 'unknown')})")
+
+
 def run_master(cfg: Config, cluster: Cluster, command: str, stop: StopRequest) -> int:
     """Run one job on the master; the other ranks must be in `serve`. Returns an exit code."""
     if stop.signal_name:  # e.g. the next job of a multirun after a stop signal
@@ -335,6 +350,7 @@ def run_master(cfg: Config, cluster: Cluster, command: str, stop: StopRequest) -
             raise error
         logged = None
         if cfg.resume:
+            check_resumable(cfg.resume, master.header())
             writer, logged = RunWriter.resume(cfg.resume)
         else:
             writer = RunWriter.create(cfg.run.path, master.header(), overwrite=cfg.run.overwrite)

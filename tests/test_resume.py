@@ -7,6 +7,7 @@ import signal
 import subprocess
 import time
 
+import h5py
 import numpy as np
 import pytest
 
@@ -136,3 +137,21 @@ def test_resume_of_garbage_or_missing_file_is_one_line(tmp_path):
         assert proc.returncode == 2
         assert len(proc.stderr.strip().splitlines()) == 1 and str(path) in proc.stderr
     assert garbage.read_bytes() == b"not hdf5 at all" * 100
+
+
+def test_resume_of_a_run_with_other_cost_terms_is_one_line_and_touches_nothing(tmp_path):
+    """A file whose cost terms are not this version's (as from an older evogen-dist, here
+    made by renaming one) is refused before the resume rewrites anything."""
+    path = tmp_path / "old.h5"
+    proc = run_cli([*BUDGET, "optimizer.max_generations=1", f"run.path={path}"])
+    assert proc.returncode == 0, proc.stderr
+    with h5py.File(path, "a") as f:
+        names = [n.decode() for n in f["term_names"][()]]
+        f["term_names"][names.index("turn")] = b"spin"
+    before = path.read_bytes()
+    refused = run_cli([f"resume={path}", "optimizer.max_generations=2"], timeout=60)
+    assert refused.returncode == 2, refused.stderr
+    lines = refused.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cost terms" in lines[0] and "spin" in lines[0], lines
+    assert "Traceback" not in refused.stdout + refused.stderr
+    assert path.read_bytes() == before
