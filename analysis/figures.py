@@ -126,8 +126,7 @@ def trajectories(run: Run, cfg: Config, body) -> plt.Figure:
     if best is None:
         raise AnalysisError(f"{run.path}: no best candidate (every candidate diverged)")
     params = best.joint_params
-    omega = params[:, 1]
-    period = 2 * math.pi / float(np.min(omega[omega > 0])) if np.any(omega > 0) else 1.0
+    period = float(signals.gait_period(params))
     t = np.linspace(0.0, 2 * period, 600)
     raw = params[:, 4] + signals.evaluate(params[:, :4], t, cfg.signal)  # (T, J)
     lo = np.full(len(body.joint_names), -np.inf)

@@ -39,7 +39,7 @@ from evogen_dist.evaluate import Evaluation, Evaluator
 from evogen_dist.runlog import Best, Gait, Generation, Run, RunHeader, RunWriter, open_run
 from evogen_dist.sharing import ZERO_DEVIATION, GenomeMap
 from evogen_dist.stopping import StopRequest, ignore_stop_signals
-from evogen_dist.validate import choose_gait
+from evogen_dist.validate import choose_gait, validation_starts
 
 log = logging.getLogger("evogen_dist")
 
@@ -285,7 +285,7 @@ class Master:
             return None
         v = self.cfg.validation
         if v.candidates:
-            starts = len(self.evaluator.perturbed_starts) or 1
+            starts = len(validation_starts(self.evaluator))
             log.info("validating up to %d of the best candidates: %g s from %d start%s",
                      v.candidates, v.seconds, starts, "s" if starts > 1 else "")
         return choose_gait(self.evaluator, np.stack([h.genomes for h in history]),

@@ -93,9 +93,8 @@ class Evaluator:
         ]
         self.n_steps = max(1, round(cfg.sim.duration / dt))
         self.episodes = self._plan_episodes(dt)
-        max_steps = max(e.n_steps for e in self.episodes)
-        self.times = np.arange(max_steps) * dt  # control of step k is set at t = k dt
-        self._states = [np.empty((max_steps, s.nstate)) for s in self.simulators]
+        self.max_steps = max(e.n_steps for e in self.episodes)
+        self._states = [np.empty((self.max_steps, s.nstate)) for s in self.simulators]
         self._pool = ThreadPoolExecutor(cfg.sim.threads) if cfg.sim.threads > 1 else None
 
     def _plan_episodes(self, dt: float) -> list[EpisodePlan]:
@@ -107,14 +106,18 @@ class Evaluator:
             plans.append(EpisodePlan(n, n * dt, nominal))
         rng = np.random.default_rng(sim.perturbation_seed)
         dofs = self.model.jnt_dofadr[self.model.actuator_trnid[:, 0]]
-        self.perturbed_starts: list[NDArray] = []  # (nstate,) each
         for _ in range(sim.perturbations):
             qvel = creature.init_qvel.copy()
             qvel[dofs] += rng.normal(0.0, sim.perturbation_scale, size=dofs.size)
             state = self.simulators[0].initial_state(creature.init_qpos, qvel)
-            self.perturbed_starts.append(state)
             plans.append(EpisodePlan(self.n_steps, self.n_steps * dt, state))
         return plans
+
+    @property
+    def perturbed_starts(self) -> list[NDArray]:
+        """(nstate,) start states of the perturbed episodes, the last sim.perturbations plans."""
+        return [plan.initial_state
+                for plan in self.episodes[len(self.episodes) - self.cfg.sim.perturbations:]]
 
     @property
     def term_names(self) -> tuple[str, ...]:
@@ -126,10 +129,10 @@ class Evaluator:
 
     def targets(self, genomes: NDArray, n_steps: int | None = None) -> NDArray:
         """(..., D) genomes -> (..., T, nu) actuator targets: center + f(t), clipped to the
-        joint range, for n_steps physics steps (the longest episode's by default)."""
-        n = len(self.times) if n_steps is None else n_steps
-        dt = self.model.opt.timestep
-        times = self.times[:n] if n <= len(self.times) else np.arange(n) * dt
+        joint range, for n_steps physics steps (the longest episode's by default); the
+        control of step k is set at t = k dt."""
+        n = self.max_steps if n_steps is None else n_steps
+        times = np.arange(n) * self.model.opt.timestep
         c = self.creature
         return signals.targets(self.joint_params(genomes), times, self.cfg.signal,
                                center=c.center, lower=c.joint_range[:, 0],
@@ -156,7 +159,9 @@ class Evaluator:
         distance, seconds = np.empty(n), np.empty(n)
         c = self.creature
         ctrls = None
-        periods = signals.gait_period(self.joint_params(genomes))  # (n,) s, for the turn rate
+        # (n,) s, over whose multiples the turn rate is measured, when the cost weighs it
+        periods = (signals.gait_period(self.joint_params(genomes)) if self.cfg.cost.w_turn
+                   else [None] * n)
         for i, genome in enumerate(genomes):
             start = time.perf_counter()
             try:

@@ -39,6 +39,12 @@ def stable(episode: Episode, v: ValidationConfig) -> bool:
             and math.degrees(episode.max_yaw) <= v.max_yaw_deg)
 
 
+def validation_starts(evaluator: Evaluator) -> list[NDArray]:
+    """(nstate,) states the validation replays start from: the perturbed starts of the
+    learning episodes, or the nominal start if there are none."""
+    return evaluator.perturbed_starts or [evaluator.episodes[0].initial_state]
+
+
 def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
                 diverged: NDArray) -> Gait | None:
     """The run's gait among its logged candidates: genomes (G, P, D), costs and diverged
@@ -54,7 +60,7 @@ def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
                           standing_height=creature.standing_height, early_stop=True,
                           work=False)
     n_steps = max(1, round(v.seconds / evaluator.model.opt.timestep))
-    starts = evaluator.perturbed_starts or [evaluator.episodes[0].initial_state]
+    starts = validation_starts(evaluator)
     states = np.empty((n_steps, sim.nstate))
     for tried, (g, i) in enumerate(candidates, start=1):
         ctrl = evaluator.targets(genomes[g, i], n_steps)

@@ -53,9 +53,9 @@ def logged_run(ev, seed=4, shape=(2, 4)):
     return genomes, rng.random(shape), np.zeros(shape, bool)
 
 
-def replays_stable(ev, genome, v):
+def replays_stable(ev, genome, v, starts=None):
     """The rule, computed apart from validate.py: no fall, forward, drift and yaw in limits,
-    for seconds from every perturbed start."""
+    for seconds from every one of starts (the perturbed starts by default)."""
     c = ev.creature
     sim = build_simulator(ev.cfg, ev.model, root_qposadr=c.root_qposadr,
                           standing_height=c.standing_height, early_stop=False, work=False)
@@ -64,7 +64,7 @@ def replays_stable(ev, genome, v):
     ctrl = signals.targets(ev.joint_params(genome), times, ev.cfg.signal, center=c.center,
                            lower=c.joint_range[:, 0], upper=c.joint_range[:, 1])
     np.testing.assert_array_equal(ev.targets(genome, len(times)), ctrl)  # beyond 4 s too
-    for start in ev.perturbed_starts:
+    for start in ev.perturbed_starts if starts is None else starts:
         ep = sim.run(start, ctrl)
         if (ep.fell or ep.distance <= 0 or abs(ep.drift) / ep.distance > v.max_drift_ratio
                 or math.degrees(ep.max_yaw) > v.max_yaw_deg):
@@ -105,10 +105,10 @@ def test_without_perturbed_starts_the_nominal_start_is_replayed():
     assert ev.perturbed_starts == []
     genomes, costs, diverged = logged_run(ev)
     gait = choose_gait(ev, genomes, costs, diverged)
-    ev.perturbed_starts = [ev.episodes[0].initial_state]  # what the rule replays instead
+    nominal = [ev.episodes[0].initial_state]  # what the rule replays instead
     order = ranked(costs, diverged, 3)
     passing = [k for k, (g, i) in enumerate(order)
-               if replays_stable(ev, genomes[g, i], ev.cfg.validation)]
+               if replays_stable(ev, genomes[g, i], ev.cfg.validation, nominal)]
     expected = (Gait(*order[passing[0]], True, passing[0] + 1) if passing
                 else Gait(*order[0], False, 3))
     assert gait == expected
