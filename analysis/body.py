@@ -5,8 +5,9 @@ creature from its config: the numbers are read from the logged model (model_xml 
 the logged start pose (init_qpos), with the same definitions as evogen_dist.creatures:
 
 - root: the body with the free joint whose subtree holds the actuated joints;
-- legs: creature.legs of the config if given, else each child subtree of the root holding
-  actuated joints, joints in model order (hip to foot); side from the hip's y in the root frame;
+- legs: as the run logged them (RunHeader.legs); in files from before that, creature.legs of
+  the config if given, else each child subtree of the root holding actuated joints, joints in
+  model order (hip to foot), side from the hip's y in the root frame;
 - body length: x-extent of the world box around the creature's geoms at the start pose;
 - joint range of actuator k: its ctrlrange (what the servo clips its target to).
 """
@@ -20,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist.config import Config
-from evogen_dist.creatures import Leg, creature_geoms, world_aabb
+from evogen_dist.creatures import Leg, creature_geoms, mujoco_message, world_aabb
 from evogen_dist.runlog import Run
 from evogen_dist.sharing import GenomeMap, build_genome_map
 
@@ -56,8 +57,8 @@ def compile_model(run: Run) -> mujoco.MjModel:
     try:
         return mujoco.MjModel.from_xml_string(run.header.model_xml, dict(run.header.assets))
     except ValueError as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "error"
-        raise AnalysisError(f"{run.path}: the logged model does not compile: {first}") from None
+        raise AnalysisError(f"{run.path}: the logged model does not compile: "
+                            f"{mujoco_message(exc)}") from None
 
 
 def body_of(run: Run, cfg: Config) -> Body:
@@ -90,13 +91,16 @@ def body_of(run: Run, cfg: Config) -> Body:
     body_length = float(high[0] - low[0])
 
     index = {name: j for j, name in enumerate(header.joint_names)}
-    leg_table = _leg_table(model, cfg, root, joints, header.joint_names)
-    root_rot = data.xmat[root].reshape(3, 3)
-    legs = []
-    for name, members in leg_table:
-        hip = root_rot.T @ (data.xanchor[model.joint(members[0]).id] - data.xpos[root])
-        side = 0 if abs(hip[1]) <= 1e-3 * body_length else int(np.sign(hip[1]))
-        legs.append(Leg(name, tuple(index[m] for m in members), side))
+    if header.legs is not None:  # as the run used them
+        legs = [Leg(name, tuple(index[m] for m in members), side)
+                for name, members, side in header.legs]
+    else:  # a file from before the legs were logged: the rules of that version
+        root_rot = data.xmat[root].reshape(3, 3)
+        legs = []
+        for name, members in _leg_table(model, cfg, root, joints, header.joint_names):
+            hip = root_rot.T @ (data.xanchor[model.joint(members[0]).id] - data.xpos[root])
+            side = 0 if abs(hip[1]) <= 1e-3 * body_length else int(np.sign(hip[1]))
+            legs.append(Leg(name, tuple(index[m] for m in members), side))
 
     actuator_joint = np.array([index[name] for name in header.actuator_joints])
     return Body(

@@ -70,7 +70,8 @@ def _positive_int(text: str) -> int:
 def _candidate_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--generation", "-g", type=int, metavar="G",
                    help="replay candidate I of generation G (0-based, as in the file) "
-                        "instead of the best; needs --index")
+                        "instead of the run's gait (its validated one, or its best if none "
+                        "passed); needs --index")
     p.add_argument("--index", "-i", type=int, metavar="I", help="see --generation")
 
 

@@ -3,8 +3,9 @@
 Per run: final cost (the best's), distance and speed of the best in its learning episode,
 generations until 90 % of the final improvement (from the first generation's best to the
 final best) was reached, wall time. Per group: mean and standard deviation over its runs
-(seeds), as markdown and CSV, and the best-so-far curves against evaluations (median with
-the range over seeds as a band).
+(seeds), as markdown and CSV (a group of one run: its value, no standard deviation), and
+the best-so-far curves against evaluations (median with the range over seeds as a band, a
+dashed line where sharing.prior=mirrored freed the deviations).
 """
 
 from __future__ import annotations
@@ -26,6 +27,10 @@ from evogen_dist.analysis.errors import AnalysisError
 from evogen_dist.analysis.runs import NOT_A_SETTING, find_run_files, flat_config, load, run_name
 
 IMPROVEMENT_FRACTION = 0.9
+UNSET = "<unset>"  # the value of a key a run's config does not have
+# The config groups with several YAMLs in conf/ (creature=hexapod, sharing=mirrored) and the key
+# that names the YAML chosen; the group's other keys differ between YAMLs by their defaults.
+GROUP_CHOICES = {"creature": "creature.name", "sharing": "sharing.mode"}
 METRICS = (  # attribute, column title, format
     ("final_cost", "final cost", ".4g"),
     ("distance_m", "distance (m)", ".3f"),
@@ -45,6 +50,7 @@ class RunStats:
     seed: str
     state: str
     generations: int
+    popsize: int
     evaluations: int
     final_cost: float
     distance_m: float
@@ -52,6 +58,7 @@ class RunStats:
     speed_bl_s: float
     generations_to_90: float
     wall_time_s: float
+    prior_switch: int  # generation (0-based) from which the deviations were searched; 0: none
     evaluations_axis: NDArray[np.float64]  # (G,) evaluations after each generation
     best_cost: NDArray[np.float64]  # (G,) best so far after each generation
 
@@ -73,23 +80,25 @@ def generations_to_fraction(best_cost: NDArray[np.float64],
 
 def run_stats(run: Run) -> RunStats:
     from evogen_dist.analysis.body import body_of
+    from evogen_dist.analysis.figures import prior_switch
     from evogen_dist.analysis.runs import config
 
     cfg = config(run)
+    body = body_of(run, cfg)
     g = run.n_generations
     p = run.header.popsize
     best = run.best
     nan = math.nan
     distance = float(run.distance[best.generation, best.index]) if best is not None else nan
     speed = distance / run.header.duration
-    body_length = body_of(run, cfg).body_length if best is not None else nan
     return RunStats(
         path=str(run.path), name=run_name(run), seed=str(cfg.seed), state=run.state,
-        generations=g, evaluations=g * p,
+        generations=g, popsize=p, evaluations=g * p,
         final_cost=best.cost if best is not None else nan, distance_m=distance,
-        speed_m_s=speed, speed_bl_s=speed / body_length,
+        speed_m_s=speed, speed_bl_s=speed / body.body_length,
         generations_to_90=generations_to_fraction(run.best_cost),
         wall_time_s=float(run.elapsed_s[-1]) if g else nan,
+        prior_switch=prior_switch(run, cfg, body),
         evaluations_axis=np.arange(1, g + 1, dtype=np.float64) * p,
         best_cost=np.asarray(run.best_cost, dtype=np.float64))
 
@@ -101,12 +110,20 @@ class Group:
     runs: list[RunStats]
 
     def mean_std(self, attribute: str) -> tuple[float, float, int]:
+        """Mean and sample standard deviation of a metric over the runs where it is finite,
+        and their number; the std is NaN for fewer than two (one run has no spread)."""
         values = np.array([getattr(r, attribute) for r in self.runs], dtype=np.float64)
         values = values[np.isfinite(values)]
         if values.size == 0:
             return math.nan, math.nan, 0
-        std = float(values.std(ddof=1)) if values.size > 1 else 0.0
+        std = float(values.std(ddof=1)) if values.size > 1 else math.nan
         return float(values.mean()), std, int(values.size)
+
+    @property
+    def legend_label(self) -> str:
+        """The grouping values and the run count: "hexapod, mirrored (2 runs)"."""
+        n = len(self.runs)
+        return f"{', '.join(self.settings.values()) or self.label} ({n} run{'s' * (n > 1)})"
 
 
 @dataclass(frozen=True)
@@ -118,7 +135,17 @@ class Comparison:
 
 
 def grouping_keys(configs: list[dict[str, str]], by: tuple[str, ...] | None) -> tuple[str, ...]:
-    """The keys whose values differ across runs (NOT_A_SETTING excluded), or `by`."""
+    """`by`, or the keys whose values differ across the runs, less two kinds that are no
+    setting of their own:
+
+    - NOT_A_SETTING (the seed, the file's path, threads);
+    - a key of a config group in GROUP_CHOICES whose value follows from the group's choice
+      when that choice differs too: creature.kp_scale comparing creature=hexapod (its YAML
+      sets 8) with the quadruped (the schema's 4), or sharing.prior comparing sharing=per_joint
+      with mirrored. It stays when it varies within one choice (creature.kp_scale=2 on some
+      quadruped runs); a key set differently for each choice looks like a default and is left
+      out (name it in --by).
+    """
     if by:
         known = set().union(*configs)
         unknown = [k for k in by if k not in known]
@@ -127,8 +154,19 @@ def grouping_keys(configs: list[dict[str, str]], by: tuple[str, ...] | None) -> 
                                 "like creature.name, sharing.mode, optimizer.popsize")
         return tuple(by)
     keys = sorted(set().union(*configs))
-    return tuple(k for k in keys if k not in NOT_A_SETTING
-                 and len({c.get(k, "<unset>") for c in configs}) > 1)
+    differing = [k for k in keys if k not in NOT_A_SETTING
+                 and len({c.get(k, UNSET) for c in configs}) > 1]
+    return tuple(k for k in differing if not _follows_choice(k, differing, configs))
+
+
+def _follows_choice(key: str, differing: list[str], configs: list[dict[str, str]]) -> bool:
+    """Whether `key` is a function of its differing group choice over the runs' configs."""
+    choice = GROUP_CHOICES.get(key.split(".", 1)[0])
+    if choice is None or choice == key or choice not in differing:
+        return False
+    value_of: dict[str, str] = {}
+    return all(value_of.setdefault(c.get(choice, UNSET), c.get(key, UNSET)) == c.get(key, UNSET)
+               for c in configs)
 
 
 def _load_all(paths: list[str]) -> tuple[list[Run], list[str]]:
@@ -170,7 +208,7 @@ def compare(paths: list[str], *, by: tuple[str, ...] | None = None) -> Compariso
     groups: dict[tuple[str, ...], list[RunStats]] = {}
     for run, cfg in zip(tqdm(runs, desc="stats", unit="run", leave=False,
                              disable=len(runs) < 4), configs, strict=True):
-        groups.setdefault(tuple(cfg.get(k, "<unset>") for k in keys), []).append(run_stats(run))
+        groups.setdefault(tuple(cfg.get(k, UNSET) for k in keys), []).append(run_stats(run))
     result = []
     for values, members in sorted(groups.items()):
         settings = dict(zip(keys, values, strict=True))
@@ -181,14 +219,18 @@ def compare(paths: list[str], *, by: tuple[str, ...] | None = None) -> Compariso
 
 
 def _cell(mean: float, std: float, fmt: str) -> str:
+    """"1.121 ± 0.047", or "1.121" without a std (one run), or "n/a" without a value."""
     if not math.isfinite(mean):
         return "n/a"
+    if not math.isfinite(std):
+        return f"{mean:{fmt}}"
     std_fmt = ".2g" if fmt.endswith("g") else fmt  # 1.121 ± 0.047, not 1.121 ± 0.04721
     return f"{mean:{fmt}} ± {std:{std_fmt}}"
 
 
 def to_markdown(keys: tuple[str, ...], groups: list[Group]) -> str:
-    """One row per group: the grouping values, the run count, mean ± std of each metric."""
+    """One row per group: the grouping values, the run count, mean ± std of each metric
+    (the value alone for one run)."""
     head = [*(keys or ("runs",)), "n", "states", *(title for _, title, _ in METRICS)]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
     for group in groups:
@@ -197,10 +239,10 @@ def to_markdown(keys: tuple[str, ...], groups: list[Group]) -> str:
         cells = [_cell(*group.mean_std(attr)[:2], fmt) for attr, _, fmt in METRICS]
         lines.append("| " + " | ".join([*values, str(len(group.runs)), states, *cells]) + " |")
     lines.append("")
-    lines.append(f"mean ± standard deviation over the runs (seeds) of each group; final cost "
-                 f"and distance of each run's best; gens to 90 %: generations until "
-                 f"{IMPROVEMENT_FRACTION:.0%} of the run's cost improvement was reached; "
-                 "BL: body lengths.")
+    lines.append("mean ± standard deviation over the runs (seeds) of each group (one run: "
+                 "its value); final cost and distance of each run's best; gens to 90 %: "
+                 f"generations until {IMPROVEMENT_FRACTION:.0%} of the run's cost improvement "
+                 "was reached; BL: body lengths.")
     return "\n".join(lines)
 
 
@@ -212,7 +254,8 @@ def _states(group: Group) -> str:
 
 
 def to_csv(comparison: Comparison) -> str:
-    """One row per group: grouping values, n, and <metric>_mean, <metric>_std columns."""
+    """One row per group: grouping values, n, and <metric>_mean, <metric>_std columns (the
+    std empty for a group of one run)."""
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     keys = list(comparison.keys) or ["group"]
@@ -247,35 +290,74 @@ def _number(value: float) -> str:
 
 def convergence_figure(comparison: Comparison):
     """Best-so-far cost against evaluations, one colour per group: the median over its runs
-    and the range (min to max) over seeds as a band; log scale."""
+    and the range (min to max) over seeds as a band; log scale. A dashed line where a group's
+    runs freed their deviations (grey where several groups share it), the legend under the
+    axes."""
     from evogen_dist.analysis import plotting
     from evogen_dist.analysis.plotting import plt
 
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     colours = plt.get_cmap("tab10")
-    for k, group in enumerate(comparison.groups):
-        length = max(len(r.best_cost) for r in group.runs)
-        curves = np.full((len(group.runs), length), np.nan)
-        for i, r in enumerate(group.runs):
-            curves[i, :len(r.best_cost)] = r.best_cost
-        longest = max(group.runs, key=lambda r: len(r.best_cost))
-        x = longest.evaluations_axis
-        with warnings.catch_warnings():  # all-NaN columns: before a run's first best
-            warnings.simplefilter("ignore", RuntimeWarning)
-            median = np.nanmedian(curves, axis=0)
-            low, high = np.nanmin(curves, axis=0), np.nanmax(curves, axis=0)
-        colour = colours(k % 10)
-        n = len(group.runs)
-        ax.plot(x, median, color=colour, lw=2.0, drawstyle="steps-post",
-                label=f"{group.label} ({n} run{'s' if n > 1 else ''})")
-        if n > 1:
-            ax.fill_between(x, low, high, color=colour, alpha=0.18, lw=0, step="post")
+    groups = comparison.groups
+    for k, group in enumerate(groups):
+        _plot_group(ax, group, colours(k % 10))
+    for (switch, x), members in _switches(groups).items():
+        shared = len(members) > 1 or len(groups) == 1
+        plotting.mark_prior_switch(ax, x, switch, plotting.PRIOR_SWITCH if shared
+                                   else colours(members[0] % 10))
     plotting.log_scale(ax)
     ax.set_xlabel("evaluations")
     ax.set_ylabel("best cost so far (log scale)")
     ax.set_title("Convergence by group: median over seeds, band = range over seeds")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    _legend_below(fig, ax, comparison.keys)
     return fig
+
+
+def _plot_group(ax, group: Group, colour) -> None:
+    """The group's median best-so-far curve against evaluations, and its range as a band."""
+    length = max(len(r.best_cost) for r in group.runs)
+    curves = np.full((len(group.runs), length), np.nan)
+    for i, r in enumerate(group.runs):
+        curves[i, :len(r.best_cost)] = r.best_cost
+    x = max(group.runs, key=lambda r: len(r.best_cost)).evaluations_axis
+    with warnings.catch_warnings():  # all-NaN columns: before a run's first best
+        warnings.simplefilter("ignore", RuntimeWarning)
+        median = np.nanmedian(curves, axis=0)
+        low, high = np.nanmin(curves, axis=0), np.nanmax(curves, axis=0)
+    ax.plot(x, median, color=colour, lw=2.0, drawstyle="steps-post", label=group.legend_label)
+    if len(group.runs) > 1:
+        ax.fill_between(x, low, high, color=colour, alpha=0.18, lw=0, step="post")
+
+
+def _switches(groups: list[Group]) -> dict[tuple[int, float], list[int]]:
+    """{(switch generation, evaluations between its held and free search): indices of the
+    groups whose runs all switched there}, for switches within the groups' generations."""
+    from evogen_dist.analysis.figures import switch_shown
+
+    marks: dict[tuple[int, float], list[int]] = {}
+    for k, group in enumerate(groups):
+        at = {(r.prior_switch, r.popsize) for r in group.runs}
+        if len(at) != 1:
+            continue
+        ((switch, popsize),) = at
+        if switch_shown(switch, max(r.generations for r in group.runs)):
+            marks.setdefault((switch, switch * popsize + 0.5), []).append(k)
+    return marks
+
+
+def _legend_below(fig, ax, keys: tuple[str, ...]) -> None:
+    """The axes' legend under them, titled by the grouping keys, in as many columns (up to
+    3) as its labels fit across the figure; the figure grows by its rows (about 0.17 in)."""
+    from evogen_dist.analysis import plotting
+
+    handles, labels = ax.get_legend_handles_labels()
+    fits = plotting.line_chars(fig, 8, share=0.9) // (max(map(len, labels)) + 6)
+    ncols = max(1, min(3, len(labels), fits))
+    labels = [plotting.wrap(label, fig, 8, share=0.8 / ncols) for label in labels]
+    rows = math.ceil(len(labels) / ncols) * max(label.count("\n") + 1 for label in labels)
+    fig.set_figheight(fig.get_figheight() + 0.17 * rows)
+    fig.legend(handles, labels, loc="outside lower center", ncols=ncols,
+               title=plotting.wrap(", ".join(keys), fig, 8, share=0.9) if keys else None)
 
 
 def write(comparison: Comparison, out_dir: Path) -> list[Path]:

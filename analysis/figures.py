@@ -7,10 +7,16 @@
                     one panel per leg (paper Figure 4)
     signal_family   f(t) for lambda from -1 to 1 (paper Figure 2)
     signal_map      f over lambda and t, red positive, blue negative (paper Figure 3)
+
+convergence and terms_sigma mark with a dashed line where sharing.prior=mirrored freed the
+joints' deviations from the mirrored gait (CMA-ES sigma drops there). Titles are wrapped to
+the figure's width and legends sit where the constrained layout makes room for them, so
+nothing is cut off at the edges of the saved image.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -35,6 +41,24 @@ def title_of(run: Run, cfg: Config) -> str:
     return f"{run_name(run)}: {cfg.creature.name}, {cfg.sharing.mode} sharing, seed {cfg.seed}"
 
 
+def prior_switch(run: Run, cfg: Config, body) -> int:
+    """The generation (0-based) from which a run with sharing.prior=mirrored searched its
+    joints' deviations from the mirrored gait, by the run's own schedule; 0 when it held none
+    (no deviation entries in its genome) or its genome layout cannot be rebuilt from the file."""
+    from evogen_dist import schedule
+    from evogen_dist.analysis.body import genome_map
+
+    try:
+        return schedule.prior_switch(cfg, genome_map(run, cfg, body))
+    except AnalysisError:
+        return 0
+
+
+def switch_shown(switch: int, n_generations: int) -> bool:
+    """Whether a prior switch at generation `switch` happened within the logged generations."""
+    return 0 < switch < n_generations
+
+
 def best_so_far(costs: NDArray[np.float64], diverged: NDArray[np.bool_]) -> NDArray[np.float64]:
     """(N,) running minimum of costs over evaluations, diverged ones excluded (NaN before the
     first that did not diverge), as the driver keeps its best."""
@@ -43,8 +67,10 @@ def best_so_far(costs: NDArray[np.float64], diverged: NDArray[np.bool_]) -> NDAr
     return np.where(np.isfinite(running), running, np.nan)
 
 
-def convergence(run: Run, cfg: Config) -> plt.Figure:
-    """Paper Figure 5: cost of every evaluation (blue) and the best so far (red)."""
+def convergence(run: Run, cfg: Config, switch: int = 0) -> plt.Figure:
+    """Paper Figure 5: cost of every evaluation (blue) and the best so far (red); a dashed
+    line between the last held and the first free evaluation at the prior switch (generation
+    `switch`, 0-based; 0: none)."""
     costs, diverged = run.costs.ravel(), run.diverged.ravel()
     evaluations = np.arange(1, costs.size + 1)
     fig, ax = plt.subplots(figsize=(7.0, 4.2))
@@ -57,22 +83,27 @@ def convergence(run: Run, cfg: Config) -> plt.Figure:
     best = best_so_far(costs, diverged)
     ax.step(evaluations, best, where="post", color=plotting.CONVERGENCE, lw=2.0,
             label=f"best so far (final {np.nanmin(best):.4g})")
+    popsize = run.costs.shape[1]
+    if switch_shown(switch, run.n_generations):
+        plotting.mark_prior_switch(ax, switch * popsize + 0.5, switch)
     plotting.log_scale(ax)
     ax.set_xlabel("evaluations")
     ax.set_ylabel("cost (log scale)")
     ax.set_xlim(0, costs.size + 1)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    popsize = run.costs.shape[1]
     top = ax.secondary_xaxis("top", functions=(lambda e: e / popsize, lambda g: g * popsize))
     top.set_xlabel("generations", fontsize=8)
     top.tick_params(labelsize=7)
-    ax.set_title(f"CMA-ES convergence: {title_of(run, cfg)}")
+    ax.set_title(plotting.wrap(f"CMA-ES convergence\n{title_of(run, cfg)}", fig, 11,
+                                share=0.85))
     ax.legend(loc="upper right", framealpha=0.95)
     return fig
 
 
-def terms_sigma(run: Run, cfg: Config) -> plt.Figure:
-    """Cost terms of each generation's best candidate, sigma, and the share that fell."""
+def terms_sigma(run: Run, cfg: Config, switch: int = 0) -> plt.Figure:
+    """Cost terms of each generation's best candidate, sigma, and the share that fell; a
+    dashed line before generation `switch` (0-based; 0: none), where the prior switch freed
+    the deviations and sigma drops."""
     g = np.arange(run.n_generations)
     costs = np.where(run.diverged, np.inf, run.costs)
     best = np.argmin(costs, axis=1)
@@ -93,12 +124,11 @@ def terms_sigma(run: Run, cfg: Config) -> plt.Figure:
                 color=colours(k), label=name)
     plotting.log_scale(ax)
     ax.set_ylabel("cost term (log scale)")
-    fig.suptitle(title_of(run, cfg), fontsize=11)
+    fig.suptitle(plotting.wrap(title_of(run, cfg), fig, 11), fontsize=11)
     ax.set_title("Cost terms of each generation's best candidate")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
 
     ax = axes[1]
-    ax.plot(g, run.sigma, color="#8c564b", lw=1.5, marker="o", ms=2.5)
+    ax.plot(g, run.sigma, color="#8c564b", lw=1.5, marker="o", ms=2.5, label="sigma")
     if run.sigma.min() > 0 and run.sigma.max() / run.sigma.min() > 10:
         plotting.log_scale(ax)
     ax.set_ylabel("sigma (genome units)")
@@ -111,7 +141,10 @@ def terms_sigma(run: Run, cfg: Config) -> plt.Figure:
     ax.set_ylabel("population (%)")
     ax.set_xlabel("generation (0-based)")
     ax.set_title("Candidates that fell or diverged")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    for panel in axes:
+        if switch_shown(switch, run.n_generations):
+            plotting.mark_prior_switch(panel, switch - 0.5, switch)
+        panel.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     if run.n_generations == 1:
         ax.set_xlim(-0.5, 0.5)
@@ -163,11 +196,11 @@ def trajectories(run: Run, cfg: Config, body) -> plt.Figure:
         ax.set_xlabel("time (s)")
     for ax in axes[:, 0]:
         ax.set_ylabel("target angle (rad)")
-    fig.suptitle(f"Reference trajectories of the best candidate (generation {best.generation}, "
-                 f"index {best.index}): two periods of {period:.3f} s (grey line: one period)\n"
-                 f"{title_of(run, cfg)}; dashed: standing pose; dotted: before clipping to "
-                 "the joint range",
-                 fontsize=10)
+    fig.suptitle(plotting.wrap(
+        f"Reference trajectories of the best candidate (generation {best.generation}, index "
+        f"{best.index}): two periods of {period:.3f} s (grey line: one period)\n"
+        f"{title_of(run, cfg)}; dashed: standing pose; dotted: before clipping to the joint "
+        "range", fig, 10), fontsize=10)
     return fig
 
 
@@ -196,7 +229,9 @@ def signal_family(signal: SignalConfig, lambdas: tuple[float, ...] = FAMILY_LAMB
 
 
 def signal_map(signal: SignalConfig) -> plt.Figure:
-    """Paper Figure 3: f over lambda (vertical) and t, red positive, blue negative."""
+    """Paper Figure 3: f over lambda (vertical) and t, red positive, blue negative. The
+    regulators are odd, so f(-lambda, t) = -f(lambda, t + T/2): mirrored about lambda = 0,
+    the colours swap and shift by half the period T = 1 s."""
     t = np.linspace(0.0, 2.0, 800)
     lam = np.linspace(-_LAMBDA_EDGE, _LAMBDA_EDGE, 401)
     params = np.column_stack([np.ones_like(lam), np.full_like(lam, 2 * math.pi),
@@ -211,8 +246,9 @@ def signal_map(signal: SignalConfig) -> plt.Figure:
     ax.grid(False)
     bar = fig.colorbar(image, ax=ax, pad=0.02)
     bar.set_label("f(t) (units of a)")
-    ax.set_title(f"f(t) over λ and time (a = 1, ω = 2π rad/s, θ = 0, regulator "
-                 f"{signal.regulator})\nred positive, blue negative: symmetric about λ = 0")
+    ax.set_title(plotting.wrap(f"f(t) over λ and time (a = 1, ω = 2π rad/s, θ = 0, regulator "
+                               f"{signal.regulator})\nred positive, blue negative; "
+                               "f(−λ, t) = −f(λ, t + T/2), T = 1 s", fig, 11, share=0.9))
     return fig
 
 
@@ -223,10 +259,12 @@ def write_all(run: Run, out_dir: Path, *, formats: tuple[str, ...] = plotting.FO
 
     require_generations(run)
     cfg = config(run)
+    body = functools.cache(lambda: _body(run, cfg))  # compiled once, and only when needed
+    switch = functools.cache(lambda: prior_switch(run, cfg, body()))
     makers = {
-        "convergence": lambda: convergence(run, cfg),
-        "terms_sigma": lambda: terms_sigma(run, cfg),
-        "trajectories": lambda: trajectories(run, cfg, _body(run, cfg)),
+        "convergence": lambda: convergence(run, cfg, switch()),
+        "terms_sigma": lambda: terms_sigma(run, cfg, switch()),
+        "trajectories": lambda: trajectories(run, cfg, body()),
         "signal_family": lambda: signal_family(cfg.signal),
         "signal_map": lambda: signal_map(cfg.signal),
     }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -34,6 +35,30 @@ plt.rcParams.update(STYLE)
 CONVERGENCE = "#d62728"
 EVALUATIONS = "#1f77b4"
 JOINT_COLOURS = ("#2ca02c", "#17becf", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2")
+PRIOR_SWITCH = "0.3"  # the vertical line where sharing.prior=mirrored frees the deviations
+# A generous average character width of DejaVu Sans, in em: wrapped lines stay within width.
+_CHAR_EM = 0.62
+
+
+def line_chars(fig: plt.Figure, fontsize: float, share: float = 1.0) -> int:
+    """How many characters of `fontsize` points fit in `share` of the figure's width."""
+    return int(share * fig.get_figwidth() * 72 / (_CHAR_EM * fontsize))
+
+
+def wrap(text: str, fig: plt.Figure, fontsize: float, share: float = 1.0) -> str:
+    """`text` with each of its lines broken at spaces to fit `share` of the figure's width at
+    `fontsize` points: titles the layout cannot shrink stay inside the saved image. Names
+    such as quadruped-per_joint-seed0 are broken only when longer than a line."""
+    chars = max(20, line_chars(fig, fontsize, share))
+    return "\n".join(textwrap.fill(line, chars, break_on_hyphens=False)
+                     for line in text.splitlines())
+
+
+def mark_prior_switch(ax, x: float, generation: int, colour=PRIOR_SWITCH) -> None:
+    """A dashed vertical line at x (data units) for the legend: sharing.prior=mirrored freed
+    the joints' deviations from the mirrored gait from generation `generation` (0-based) on.
+    colour: any matplotlib colour."""
+    ax.axvline(x, color=colour, lw=1.1, ls="--", label=f"deviations freed (gen {generation})")
 
 
 def log_scale(ax, axis: str = "y") -> None:

@@ -24,7 +24,8 @@ from evogen_dist.analysis.errors import AnalysisError
 RUN_SUFFIX = ".h5"
 # Config keys that never make two runs different problems: where the file went, how many
 # threads computed it, and the seed (seeds are pooled).
-NOT_A_SETTING = ("seed", "resume", "run.path", "run.overwrite", "sim.threads")
+NOT_A_SETTING = ("seed", "resume", "run.path", "run.overwrite", "run.allow_other_versions",
+                 "sim.threads")
 
 
 def load(path: str | os.PathLike[str]) -> Run:

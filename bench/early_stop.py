@@ -1,8 +1,8 @@
 """Early stop: evaluations/s with sim.early_stop=true vs false on early-generation populations.
 
 The populations are the first generations of a real CMA-ES at the defaults (quadruped,
-per_joint, popsize 24, x0 = 0.5, sigma0 = 0.25, seed 0, 4 s episodes), created with the
-driver's own `make_es` and told the costs of the default evaluator (early stop on), so they
+per_joint, popsize 24, x0 = 0.5, sigma0 = 0.25, seed 0, 4 s episodes), created with
+`schedule.make_es` and told the costs of the default evaluator (early stop on), so they
 are the populations `evogen-dist` evaluates in its first generations. Each population is then
 evaluated by two Evaluators built from the same config but for sim.early_stop, interleaved
 (gen 1 on, gen 1 off, gen 2 on, ...), for several rounds. Figure: median over rounds of the
@@ -28,7 +28,7 @@ import numpy as np
 
 def populations(ev, cfg, generations: int) -> list[np.ndarray]:
     """The first `generations` populations of the default CMA-ES, told ev's costs."""
-    from evogen_dist.driver import make_es
+    from evogen_dist.schedule import make_es
 
     es = make_es(cfg, ev.genome_map, 0)
     pops = []

@@ -1,7 +1,7 @@
 """What a user would write instead of evogen-dist on one node: pycma + EvalParallel2.
 
 The same problem as `evogen-dist OVERRIDES`: the config composed from conf/ with the same
-overrides, CMA-ES made by the driver's own `make_es` (same seed, popsize, bounds, options),
+overrides, CMA-ES made by schedule.make_es (same seed, popsize, bounds, options),
 and as cost function our Evaluator on one genome, built once per worker process on its first
 call. `cma.optimization_tools.EvalParallel2` (a multiprocessing Pool, one apply_async per
 candidate) evaluates each population. No run file is written. Writes the populations, costs
@@ -45,7 +45,7 @@ def main() -> None:
     from cma.optimization_tools import EvalParallel2
 
     from evogen_dist.creatures import build_creature
-    from evogen_dist.driver import make_es
+    from evogen_dist.schedule import make_es
     from evogen_dist.sharing import build_genome_map
 
     cfg = benchlib.compose_config(*_OVERRIDES)

@@ -135,7 +135,7 @@ def scaling(pairs: int, generations: int, scratch: Path, ceiling_seconds: float)
 def cpu_worker(start_at: float, seconds: float) -> None:
     """Evaluate the first default population over and over from wall-clock time `start_at`
     for `seconds`; print {"evals", "seconds"} as JSON. No MPI: independent processes."""
-    from evogen_dist.driver import make_es
+    from evogen_dist.schedule import make_es
 
     ev = benchlib.evaluator()
     population = np.array(make_es(ev.cfg, ev.genome_map, 0).ask())
@@ -213,7 +213,8 @@ def master_work(scratch: Path, *, durable: bool, generations: int = 12
     """Median seconds per generation of the master's own work, per popsize: CMA-ES ask + tell,
     the best record (on an improvement), RunWriter.append (durable, as the driver's; with a
     new best every 4th generation, whose append also rewrites the best slots)."""
-    from evogen_dist.driver import Master, StopRequest, make_es
+    from evogen_dist.driver import Master, StopRequest
+    from evogen_dist.schedule import make_es
     from evogen_dist.runlog import Generation, RunWriter
 
     result = {}

@@ -57,7 +57,7 @@ def standing_genomes(ev, share: int) -> np.ndarray:
 def walking_genomes(ev, overrides: list[str], share: int) -> tuple[np.ndarray, dict]:
     """(P, D) the first default CMA-ES population's candidates that do not fall, repeated
     up to P."""
-    from evogen_dist.driver import make_es
+    from evogen_dist.schedule import make_es
 
     cfg = benchlib.compose_config(*overrides)
     es = make_es(cfg, ev.genome_map, 0)

@@ -1,7 +1,7 @@
 """Against what a user would pick instead on one node: pycma's EvalParallel2 vs mpirun -n 2.
 
 Both arms solve the same problem with the same budget and cores: the defaults (quadruped,
-per_joint, popsize 24, 4 s episodes) for G generations, CMA-ES from the driver's `make_es`
+per_joint, popsize 24, 4 s episodes) for G generations, CMA-ES from schedule.make_es
 (same seed and options), our Evaluator as the cost function, 2 processes. Arm "ours" is
 `mpirun -n 2 evogen-dist optimizer.max_generations=G` (it also logs every generation to its
 HDF5 file, durably); arm "pycma" is bench/evalparallel_run.py: a plain ask/tell loop with

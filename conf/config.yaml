@@ -13,17 +13,8 @@ defaults:
 seed: 0
 resume: null  # path of a run file to continue
 
-# The run's gait: the lowest-cost of its 16 best candidates that, for 60 s from every perturbed
-# start of the learning episodes, never falls and keeps its heading (the 60 s test's limits).
-validation:
-  candidates: 16
-  seconds: 60.0
-  max_drift_ratio: 0.25
-  max_yaw_deg: 45.0
-
-run:
-  path: runs/${creature.name}-${sharing.mode}-seed${seed}.h5
-  overwrite: false
+# validation.* (the run's gait) and run.* (its file) take their defaults from the schema,
+# evogen_dist/config.py, the one place where every default, unit and allowed value is written.
 
 hydra:
   job:
@@ -40,6 +31,7 @@ hydra:
       sim.duration (s per learning episode), run.path (the HDF5 file), resume=PATH.
     footer: |
       Exit codes: 0 finished, 1 evaluation failed, 2 bad input, 75 interrupted (resumable).
+      The composed config, interpolations resolved: evogen-dist --cfg job --resolve
       Analyse a run with: evogen-analyze summary RUN.h5
   job_logging:
     formatters:

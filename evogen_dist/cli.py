@@ -21,7 +21,7 @@ PROG = "evogen-dist"
 # Overrides a resumed run may change; anything else must equal the logged run's value.
 RESUMABLE_CHANGES = ("resume", "optimizer.max_generations", "optimizer.max_evaluations",
                      "optimizer.max_wall_time", "sim.threads", "run.overwrite",
-                     "validation.candidates", "validation.seconds",
+                     "run.allow_other_versions", "validation.candidates", "validation.seconds",
                      "validation.max_drift_ratio", "validation.max_yaw_deg")
 
 
@@ -50,44 +50,49 @@ def _flatten_error(exc: BaseException) -> str:
     return "; ".join(pieces)
 
 
-def _validation_overrides(argv: list[str]) -> list[str] | None:
-    """The command line's overrides with each sweep reduced to its first value, or None when
-    Hydra only prints (--help, --cfg, --info)."""
+def _parse_command_line(argv: list[str]):
+    """(Hydra's parsed arguments, the overrides with each sweep reduced to its first value)."""
     from hydra._internal.utils import get_args_parser
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     args = get_args_parser().parse_args(argv)
-    if args.help or args.hydra_help or args.cfg or args.info or args.shell_completion:
-        return None
-    result = []
+    overrides = []
     for override in OverridesParser.create().parse_overrides(args.overrides):
         key = override.get_key_element()
         if key.lstrip("+~").startswith("hydra"):
             continue
         if override.is_sweep_override():
             first = next(iter(override.sweep_string_iterator()))
-            result.append(f"{key}={first}")
+            overrides.append(f"{key}={first}")
         else:
-            result.append(override.input_line)
-    return result
+            overrides.append(override.input_line)
+    return args, overrides
 
 
 def validate(argv: list[str]) -> None:
     """Compose and check the config before Hydra starts a job, so that any mistake is a
-    one-line error (raises ValueError with that line)."""
-    from hydra import compose, initialize_config_module
+    one-line error (raises ValueError with that line). Honours --config-dir, --config-path
+    and --config-name as the job will."""
+    from hydra import compose, initialize_config_dir, initialize_config_module
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
-    from evogen_dist.config import register_configs, to_typed
+    from evogen_dist.config import check_key, register_configs, to_typed
 
     try:
-        overrides = _validation_overrides(argv)
-        if overrides is None:
+        args, overrides = _parse_command_line(argv)
+        if args.help or args.hydra_help or args.cfg or args.info or args.shell_completion:
             return
+        for override in overrides:
+            check_key(override.split("=", 1)[0].lstrip("+~"))
+        if args.config_dir:
+            overrides.append(f"hydra.searchpath=[file://{os.path.abspath(args.config_dir)}]")
         register_configs()
-        with initialize_config_module("evogen_dist.conf", version_base="1.3"):
-            to_typed(compose("config", overrides=overrides))
+        init = (initialize_config_dir(os.path.abspath(args.config_path), version_base="1.3")
+                if args.config_path else
+                initialize_config_module("evogen_dist.conf", version_base="1.3"))
+        with init:
+            to_typed(compose(args.config_name or "config", overrides=overrides))
     except (HydraException, OmegaConfBaseException) as exc:
         raise ValueError(_flatten_error(exc)) from None
 

@@ -8,7 +8,11 @@ that a schema cannot express. Units are in the field comments (SI, angles in rad
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
+import os
+import typing
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
 
@@ -33,7 +37,9 @@ class CreatureConfig:
 
     name: str = "quadruped"  # quadruped | hexapod | biped_ball | mjcf
     path: Optional[str] = None  # mjcf: the MJCF file
-    legs: Optional[Dict[str, List[str]]] = None  # mjcf: leg -> joints hip-to-foot; None: from tree
+    # mjcf: {leg: [its hinge joints hip to foot]}; null: found from the kinematic tree. Typed
+    # Any, so that a mapping given on the command line replaces null (check() checks it).
+    legs: Any = None
     # Size parameters of the built-in creatures (ignored for mjcf), metres.
     torso_length: float = 0.5
     torso_width: float = 0.25
@@ -165,8 +171,11 @@ class ValidationConfig:
 class RunConfig:
     """Where the run is logged."""
 
-    path: str = "runs/${creature.name}-${sharing.mode}-seed${seed}.h5"  # the HDF5 file
+    # The HDF5 file; creature_label is the creature's name, or the MJCF file's stem.
+    path: str = "runs/${creature_label:}-${sharing.mode}-seed${seed}.h5"
     overwrite: bool = False  # allow replacing an existing file
+    # resume: continue although this machine's mujoco, numpy or cma differ from the run's
+    allow_other_versions: bool = False
 
 
 @dataclass
@@ -183,11 +192,52 @@ class Config:
     run: RunConfig = field(default_factory=RunConfig)
 
 
+def creature_label(name: str, path: Optional[str]) -> str:
+    """The creature's name in file names: the built-in's name, or the MJCF file's stem."""
+    if name == "mjcf" and path:
+        return os.path.splitext(os.path.basename(path))[0]
+    return name
+
+
 def register_configs() -> None:
-    """Register the schema so that conf/config.yaml can extend it (defaults: - schema)."""
+    """Register the schema so that conf/config.yaml can extend it (defaults: - schema), and
+    the `creature_label` resolver of run.path's default."""
     from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
 
     ConfigStore.instance().store(name="schema", node=Config)
+    if not OmegaConf.has_resolver("creature_label"):
+        OmegaConf.register_new_resolver(
+            "creature_label",
+            lambda *, _root_: creature_label(_root_.creature.name, _root_.creature.get("path")))
+
+
+def check_key(dotted: str) -> bool:
+    """Raise ConfigError unless `dotted` (such as optimizer.popsize) names a config field, or
+    an entry of a mapping field (creature.legs.front_left); suggests the nearest field.
+    Returns whether it names a section (a dataclass such as `optimizer`)."""
+    schema: Any = Config
+    parts = dotted.split(".")
+    for depth, part in enumerate(parts):
+        fields = [f.name for f in dataclasses.fields(schema)]
+        if part not in fields:
+            where = "".join(f"{p}." for p in parts[:depth])
+            near = difflib.get_close_matches(part, fields, n=1)
+            hint = f"did you mean {where}{near[0]}?" if near else \
+                f"expected one of {', '.join(fields)}"
+            raise ConfigError(f"{dotted}: unknown key; {hint}")
+        schema = typing.get_type_hints(schema)[part]
+        if not dataclasses.is_dataclass(schema):
+            return False  # a value, or a free mapping whose entries check() checks
+    return True
+
+
+def _check_keys(given: dict[str, Any], prefix: str = "") -> None:
+    """Every key of a composed config (nested mappings) is a known field: OmegaConf's merge
+    into the schema lets a key added with `+key=...` through silently."""
+    for key, value in given.items():
+        if check_key(prefix + key) and isinstance(value, dict):
+            _check_keys(value, f"{prefix}{key}.")
 
 
 def _one_of(key: str, value: Any, allowed: tuple[str, ...]) -> None:
@@ -208,6 +258,13 @@ def check(cfg: Config) -> Config:
     _one_of("creature.name", cfg.creature.name, CREATURES)
     if cfg.creature.name == "mjcf" and not cfg.creature.path:
         raise ConfigError("creature.path: expected an MJCF file for creature=mjcf, got none")
+    legs = cfg.creature.legs
+    if legs is not None and not (
+            isinstance(legs, dict) and all(
+                isinstance(joints, list) and all(isinstance(j, str) for j in joints)
+                for joints in legs.values())):
+        raise ConfigError(f"creature.legs: expected a mapping {{leg: [joint, ...]}} or null, "
+                          f"got {legs!r}")
     for key in ("torso_length", "torso_width", "torso_height", "thigh_length", "shin_length",
                 "limb_radius", "ball_radius", "density", "kp_scale", "torque_scale"):
         _positive(f"creature.{key}", getattr(cfg.creature, key))
@@ -321,6 +378,8 @@ def to_typed(dict_cfg: Any) -> Config:
     """Composed Hydra DictConfig (or plain mapping) -> checked, typed Config."""
     from omegaconf import OmegaConf
 
+    given = OmegaConf.to_container(dict_cfg) if OmegaConf.is_config(dict_cfg) else dict_cfg
+    _check_keys({k: v for k, v in given.items() if k != "hydra"})
     schema = OmegaConf.structured(Config)
     merged = OmegaConf.merge(schema, dict_cfg)
     typed = OmegaConf.to_object(merged)

@@ -340,7 +340,7 @@ def _load_mjcf(cfg: CreatureConfig) -> _Draft:
     try:
         spec = mujoco.MjSpec.from_file(path)
     except ValueError as err:
-        raise ConfigError(f"{label} cannot be parsed as MJCF: {_first_line(err)}") from None
+        raise ConfigError(f"{label} cannot be parsed as MJCF: {mujoco_message(err)}") from None
     assets = _gather_assets(spec, label)
     free = [b for b in spec.worldbody.bodies if any(j.type == _FREE for j in b.joints)]
     if not free:
@@ -358,20 +358,26 @@ def _load_mjcf(cfg: CreatureConfig) -> _Draft:
     home = original.key("home").qpos.copy() if any(k.name == "home" for k in spec.keys) else None
     for element in [*spec.actuators, *spec.sensors, *spec.keys]:
         spec.delete(element)
-    legs = _legs_from_config(cfg, hinges) if cfg.legs is not None else _legs_from_tree(root)
+    legs = _legs_from_config(cfg, hinges) if cfg.legs else _legs_from_tree(root)
     name = os.path.splitext(os.path.basename(path))[0]
     return _Draft(name, spec, root, hinges, legs, {}, home, [], assets, label)
 
 
-def _first_line(err: Exception) -> str:
-    return str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+def mujoco_message(err: Exception) -> str:
+    """MuJoCo's error text on one line, its line number included ("XML parse error 14:
+    Error=... Line number=3: ...", "...: unrecognized attribute: 'foo'; Element 'geom', line 4")."""
+    text = ""
+    for line in (raw.strip() for raw in str(err).splitlines()):
+        if line:
+            text += ("" if not text else " " if text.endswith(":") else "; ") + line
+    return text or type(err).__name__
 
 
 def _compile(spec: mujoco.MjSpec, label: str) -> mujoco.MjModel:
     try:
         return spec.compile()
     except ValueError as err:
-        raise ConfigError(f"{label} does not compile: {_first_line(err)}") from None
+        raise ConfigError(f"{label} does not compile: {mujoco_message(err)}") from None
 
 
 def _gather_assets(spec: mujoco.MjSpec, label: str) -> dict[str, bytes]:
@@ -412,14 +418,42 @@ def _name_anonymous(root: mujoco.MjsBody) -> None:
         joint.name = joint.name or f"joint{i}"
 
 
+def _hinges(body: mujoco.MjsBody) -> list[str]:
+    """Names of the hinges of `body` and its whole subtree, in tree order."""
+    return [j.name for j in body.find_all("joint") if j.type == _HINGE]
+
+
 def _legs_from_tree(root: mujoco.MjsBody) -> list[tuple[str, list[str]]]:
-    """Each child subtree of the root body that holds hinges is a leg, named after its body."""
+    """The legs: every unbranched chain of bodies that holds hinges and hangs from the root or
+    from a branching body (one with two or more such subtrees), named after its first body.
+
+    A branching body's own hinges (a spine segment carrying a pair of legs and the next
+    segment, say) belong to no leg; a leg with two jointed toes would split the same way.
+    """
     legs = []
     for child in root.bodies:
-        hinges = [j.name for j in child.find_all("joint") if j.type == _HINGE]
-        if hinges:
-            legs.append((child.name, hinges))
+        if not _hinges(child):
+            continue
+        if _is_chain(child):
+            legs.append((child.name, _hinges(child)))
+        else:
+            legs += _legs_from_tree(_first_branch(child))
     return legs
+
+
+def _jointed_children(body: mujoco.MjsBody) -> list[mujoco.MjsBody]:
+    return [child for child in body.bodies if _hinges(child)]
+
+
+def _first_branch(body: mujoco.MjsBody) -> mujoco.MjsBody:
+    """The first body at or below `body` with two or more jointed subtrees."""
+    while len(children := _jointed_children(body)) == 1:
+        body = children[0]
+    return body
+
+
+def _is_chain(body: mujoco.MjsBody) -> bool:
+    return len(_jointed_children(_first_branch(body))) == 0
 
 
 def _legs_from_config(cfg: CreatureConfig, hinges: list[str]) -> list[tuple[str, list[str]]]:
@@ -556,7 +590,7 @@ def _add_floor(spec: mujoco.MjSpec) -> None:
                             rgba=[0.5, 0.5, 0.5, 1.0],  # MuJoCo's "take the material's"
                             contype=every_bit, conaffinity=every_bit, condim=3,
                             friction=FRICTION, margin=0.0, gap=0.0, priority=0, group=0,
-                            solmix=1.0, solref=[0.02, 1.0], solimp=[0.9, 0.95, 0.001, 0.5, 2.0])
+                            solref=[0.02, 1.0], solimp=[0.9, 0.95, 0.001, 0.5, 2.0])
 
 
 def _add_scenery(spec: mujoco.MjSpec, root: mujoco.MjsBody, model: mujoco.MjModel,

@@ -22,7 +22,6 @@ import logging
 import math
 import sys
 import time
-import warnings
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from typing import Callable
@@ -34,10 +33,11 @@ from numpy.typing import NDArray
 from evogen_dist import __version__, config as config_module
 from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered
 from evogen_dist.config import Config
-from evogen_dist.creatures import build_creature
+from evogen_dist.creatures import Creature, build_creature
 from evogen_dist.evaluate import Evaluation, Evaluator
 from evogen_dist.runlog import Best, Gait, Generation, Run, RunHeader, RunWriter, open_run
-from evogen_dist.sharing import ZERO_DEVIATION, GenomeMap
+from evogen_dist.schedule import make_es, prior_switch, pycma_seed
+from evogen_dist.sharing import GenomeMap
 from evogen_dist.stopping import StopRequest, ignore_stop_signals
 from evogen_dist.validate import choose_gait, validation_starts
 
@@ -53,56 +53,6 @@ _JOB, _EVALUATE, _END_JOB, _EXIT = "job", "evaluate", "end_job", "exit"
 
 class ResumeMismatch(ValueError):
     """The logged populations are not what this machine's CMA-ES asks for on replay."""
-
-
-def pycma_seed(seed: int, restart: int, stage: int = 0) -> int:
-    """A positive pycma seed for (seed, restart, stage); pycma reads 0 as 'seed from the clock'."""
-    entropy = [seed % 2**32, restart] + ([stage] if stage else [])
-    state = np.random.SeedSequence(entropy).generate_state(1)[0]
-    return int(state % (2**31 - 2)) + 1
-
-
-def prior_switch(cfg: Config, genome_map: GenomeMap) -> int:
-    """The generation at which sharing.prior=mirrored frees the deviations (0: from the start,
-    and for genomes without deviations)."""
-    if not len(genome_map.deviation_entries):
-        return 0
-    return round(cfg.sharing.prior_fraction * cfg.optimizer.max_generations)
-
-
-def make_es(cfg: Config, genome_map: GenomeMap, restart: int, *, held: bool = False,
-            after: cma.CMAEvolutionStrategy | None = None) -> cma.CMAEvolutionStrategy:
-    """CMA-ES over genomes in [0, 1]^D, from optimizer.x0 and sigma0.
-
-    held: the deviation entries (sharing.prior=mirrored) stay at zero, a search of the
-    mirrored gait. after: a held ES to continue from: its mean and per-entry steps are kept
-    and the deviations start at zero with prior_scale times the mean step.
-    """
-    o = cfg.optimizer
-    options = {
-        "seed": pycma_seed(cfg.seed, restart, stage=int(after is not None)),
-        "popsize": o.popsize, "bounds": [0.0, 1.0], "tolfun": o.tolfun, "tolx": o.tolx,
-        "verb_log": 0, "verbose": -9, "verb_disp": 0, "maxiter": math.inf,
-        "maxfevals": math.inf,
-    }
-    deviations = genome_map.deviation_entries
-    mean, sigma0, stds = genome_map.start_mean(o.x0), o.sigma0, genome_map.sigma_scale
-    if held:
-        options["fixed_variables"] = {int(d): ZERO_DEVIATION for d in deviations}
-        stds = None
-    elif after is not None:
-        mean = np.clip(after.result.xfavorite, 0.0, 1.0)
-        steps = np.zeros(genome_map.size)
-        # after.stds has the held search's free entries, in genome order
-        steps[np.setdiff1d(np.arange(genome_map.size), deviations)] = after.stds
-        steps[deviations] = genome_map.prior_scale * np.mean(after.stds)
-        sigma0 = float(np.median(steps))
-        stds = steps / sigma0
-    if stds is not None and np.any(stds != 1.0):
-        options["CMA_stds"] = stds.tolist()
-    with warnings.catch_warnings():  # pycma 4 deprecates fixed_variables, yet supports it
-        warnings.filterwarnings("ignore", "genotype-phenotype", DeprecationWarning)
-        return cma.CMAEvolutionStrategy(mean.tolist(), sigma0, options)
 
 
 @dataclass
@@ -131,7 +81,7 @@ class Progress:
         """Progress after generation `generation` (0-based, as in the run file)."""
         i_best = int(np.argmin(ev.costs))
         return (f"gen {generation:4d}  evals {evaluations:6d}  best {best_cost:9.4f}  "
-                f"median {np.median(ev.costs):9.4f}  dist {ev.distance[i_best]:6.2f} m  "
+                f"median {np.median(ev.costs):9.4f}  forward {ev.distance[i_best]:6.2f} m  "
                 f"sigma {sigma:.3f}  evals/s {len(ev.costs) / wall:6.1f}  "
                 f"elapsed {_clock(self.elapsed())}  "
                 f"eta {_clock(self.eta(generation + 1, evaluations))}")
@@ -178,7 +128,9 @@ class Master:
             duration=ev.n_steps * self.cfg.sim.timestep, n_ctrl_steps=ev.n_steps,
             command=self.command, n_ranks=self.cluster.size, hosts=self.cluster.hosts,
             versions=versions(self.cluster),
-            start_time=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+            start_time=datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            legs=tuple((leg.name, tuple(c.joint_names[j] for j in leg.joints), leg.side)
+                       for leg in c.legs))
 
     def best_record(self, generation: int, index: int, genome: NDArray, cost: float,
                     terms: NDArray) -> Best:
@@ -297,9 +249,9 @@ class Master:
         if best is None or gait is None:
             log.info("finished (%s); no candidate without divergence", reason)
             return
-        terms = ", ".join(f"{n} {v:.4g}" for n, v in zip(self.evaluator.term_names, best.terms)
-                          if v)
-        log.info("finished (%s): best cost %.4f (%s) at generation %d, candidate %d", reason,
+        terms = " + ".join(f"{n} term {v:.4g}"
+                           for n, v in zip(self.evaluator.term_names, best.terms) if v)
+        log.info("finished (%s): best cost %.4f = %s, at generation %d, candidate %d", reason,
                  best.cost, terms, best.generation, best.index)
         v = self.cfg.validation
         if gait.validated:
@@ -313,11 +265,59 @@ class Master:
         log.info("analyse:  evogen-analyze summary %s", writer.path)
 
 
-def check_resumable(path: str, header: RunHeader) -> None:
+_SIDES = {1: "left", -1: "right", 0: "midline"}
+
+
+def describe_legs(cfg: Config, creature: Creature, genome_map: GenomeMap) -> list[str]:
+    """The run's first lines about the body: which legs, where from, and how they share."""
+    origin = ("built in" if cfg.creature.name != "mjcf" else
+              "from creature.legs" if cfg.creature.legs else "found from the kinematic tree")
+    names = creature.joint_names
+    legs = "; ".join(f"{leg.name} ({_SIDES[leg.side]}: {', '.join(names[j] for j in leg.joints)})"
+                     for leg in creature.legs) or "none"
+    lines = [f"legs, {origin}: {legs}"]
+    in_legs = {j for leg in creature.legs for j in leg.joints}
+    loose = [name for j, name in enumerate(names) if j not in in_legs]
+    if loose:
+        lines.append(f"joints in no leg, each with its own parameters: {', '.join(loose)}")
+    if genome_map.reference_leg is not None:
+        own = [leg.name for leg in creature.legs if leg.name != genome_map.reference_leg
+               and leg.name not in genome_map.copied_legs]
+        copied = (f"{genome_map.reference_leg} is learned and copied to "
+                  f"{', '.join(genome_map.copied_legs)}")
+        if cfg.sharing.mode == "per_joint":  # the mirrored prior
+            copied = (f"the search starts mirrored ({copied}); from generation "
+                      f"{prior_switch(cfg, genome_map)} each copied joint also searches its "
+                      "own deviation (sharing.prior=mirrored)")
+        if own:
+            copied += f"; with their own parameters (another number of joints): {', '.join(own)}"
+        lines.append(copied)
+    return lines
+
+
+PHYSICS_PACKAGES = ("mujoco", "numpy", "cma")
+"""Packages whose version can change a run's numbers: the physics, the arrays, the search."""
+
+
+def check_resumable(path: str, header: RunHeader, allow_other_versions: bool = False) -> None:
     """Raise ResumeMismatch, before the file is touched, if the run at `path` logged other
-    genome entries or cost terms than this version of evogen-dist makes."""
+    genome entries or cost terms than this version of evogen-dist makes, or was started with
+    other versions of PHYSICS_PACKAGES (unless allow_other_versions: then it only warns)."""
     with open_run(path) as logged:
         old = logged.header
+    changed = [f"{name} {old.versions.get(name, 'unknown')} -> {header.versions[name]}"
+               for name in PHYSICS_PACKAGES
+               if old.versions.get(name) != header.versions[name]]
+    if changed and allow_other_versions:
+        log.warning("resume: %s was started with other versions (%s): the continuation may "
+                    "simulate other physics than the run so far (run.allow_other_versions)",
+                    path, ", ".join(changed))
+    elif changed:
+        raise ResumeMismatch(
+            f"resume: {path} was started with other versions ({', '.join(changed)}), whose "
+            "physics or search may differ, so the continuation would not be the run it "
+            "claims to be; install the logged versions, or pass run.allow_other_versions=true "
+            "to continue anyway")
     for name, what in (("genome_names", "genome entries"), ("term_names", "cost terms")):
         before, now = tuple(getattr(old, name)), tuple(getattr(header, name))
         if before != now:
@@ -350,13 +350,19 @@ def run_master(cfg: Config, cluster: Cluster, command: str, stop: StopRequest) -
             raise error
         logged = None
         if cfg.resume:
-            check_resumable(cfg.resume, master.header())
+            check_resumable(cfg.resume, master.header(), cfg.run.allow_other_versions)
             writer, logged = RunWriter.resume(cfg.resume)
+            log.info("resuming %s: %d generation(s) logged, replayed through CMA-ES; "
+                     "simulating from generation %d of %d", writer.path, logged.n_generations,
+                     logged.n_generations, cfg.optimizer.max_generations)
         else:
             writer = RunWriter.create(cfg.run.path, master.header(), overwrite=cfg.run.overwrite)
         log.info("%s, %s sharing: %d genome entries, popsize %d, %d rank(s); logging to %s",
-                 cfg.creature.name, cfg.sharing.mode, master.n_genes, cfg.optimizer.popsize,
+                 config_module.creature_label(cfg.creature.name, cfg.creature.path),
+                 cfg.sharing.mode, master.n_genes, cfg.optimizer.popsize,
                  cluster.size, writer.path)
+        for line in describe_legs(cfg, master.creature, master.evaluator.genome_map):
+            log.info(line)
         return master.run(writer, logged)
     except EvaluationFailed as exc:
         log.error("evaluation failed on %s", exc)

@@ -44,6 +44,7 @@ _REASON_BYTES = 1024  # fixed-size strings: rewritten in place, they never alloc
 _STALE_AFTER_MIN_S = 60.0  # a heartbeat older than this (or 10 generations) means no writer
 _READ_ATTEMPTS = 5  # over ~0.3 s: a live file caught mid-flush settles well within that
 _STRING = h5py.string_dtype()
+_EXISTS = "exists; replace it with run.overwrite=true, or choose another run.path"
 
 
 class RunLogError(ValueError):
@@ -73,6 +74,9 @@ class RunHeader:
     hosts: tuple[str, ...]  # host names of the ranks
     versions: dict[str, str]  # package -> version, the MPI library included
     start_time: str  # ISO 8601
+    # The creature's legs as the run used them: (name, joint names hip to foot, side +1 left,
+    # -1 right, 0 midline); None in files written before the legs were logged.
+    legs: tuple[tuple[str, tuple[str, ...], int], ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -191,7 +195,7 @@ class RunWriter:
         """
         path = Path(path)
         if path.exists() and not overwrite:
-            raise RunLogError(f"{path}: exists; pass overwrite=True to replace it")
+            raise RunLogError(f"{path}: {_EXISTS}")
         _check_header(header)
         return cls._build(path, header, None, replace=overwrite, durable=durable)
 
@@ -241,7 +245,7 @@ class RunWriter:
             file.close()
             tmp.unlink(missing_ok=True)
             if isinstance(e, FileExistsError):
-                raise RunLogError(f"{path}: exists; pass overwrite=True to replace it") from None
+                raise RunLogError(f"{path}: {_EXISTS}") from None
             if isinstance(e, OSError):
                 raise RunLogError(f"{path}: cannot create: {_one_line(e)}") from None
             raise
@@ -466,6 +470,9 @@ def _write_layout(file: h5py.File, header: RunHeader) -> None:
         "writer_pid": pid,
         "writer_start_ticks": -1 if start_ticks is None else start_ticks,
     })
+    if header.legs is not None:
+        file.attrs["legs"] = json.dumps([[name, list(joints), side]
+                                         for name, joints, side in header.legs])
     assets = file.create_group("assets")
     for i, (name, data) in enumerate(sorted(header.assets.items())):
         asset = assets.create_dataset(f"{i:03d}", data=np.frombuffer(data, np.uint8))
@@ -758,6 +765,8 @@ def _read_header(file: h5py.File) -> RunHeader:
         hosts=tuple(str(h) for h in attrs["hosts"]),
         versions=json.loads(attrs["versions"]),
         start_time=str(attrs["start_time"]),
+        legs=(tuple((name, tuple(joints), side) for name, joints, side in
+                    json.loads(attrs["legs"])) if "legs" in attrs else None),
     )
 
 

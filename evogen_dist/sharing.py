@@ -67,6 +67,9 @@ class GenomeMap:
         or -1 (sharing.prior=mirrored only).
     clip_lower, clip_upper: (4,) bounds of a, omega, theta, lambda once a deviation is added.
     prior_scale: a deviation's initial step as a multiple of sigma0 (sharing.prior_scale).
+    reference_leg: the leg whose joints are learned and copied (mirrored, or per_joint's
+        mirrored prior), or None.
+    copied_legs: the legs that copy it; every other leg keeps its own parameters.
     """
 
     names: tuple[str, ...]
@@ -81,6 +84,8 @@ class GenomeMap:
     clip_lower: NDArray
     clip_upper: NDArray
     prior_scale: float
+    reference_leg: str | None = None
+    copied_legs: tuple[str, ...] = ()
 
     @property
     def size(self) -> int:
@@ -221,7 +226,8 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
         names=tuple(names), lower=np.array(lower), upper=np.array(upper), source=source,
         fixed=fixed, phase_source=phase_source, phase_fixed=phase_fixed, flip=flip,
         deviation=deviation, clip_lower=clip_lower, clip_upper=clip_upper,
-        prior_scale=sharing.prior_scale)
+        prior_scale=sharing.prior_scale, reference_leg=reference.name if copies else None,
+        copied_legs=tuple(leg.name for leg in copies))
 
 
 def _reference_leg(body: BodyLike, sharing: SharingConfig) -> LegLike:

@@ -2,7 +2,8 @@
 
     evogen-sweep sharing=per_joint,mirrored seed=range(0,5) -o sweeps/gait/sweep.txt
         writes the cartesian product to the sweep file, one line of overrides per array task,
-        and prints the sbatch command that submits it (slurm/sweep.sbatch, --array=0-9)
+        and prints the sbatch command that submits it (slurm/sweep.sbatch, --array=0-9);
+        first it checks every line as evogen-dist would, and writes nothing if one is bad
     evogen-sweep status sweeps/gait
         which tasks finished, failed (and why), were interrupted, run or wait; exit 1 if any failed
     evogen-sweep task sweeps/gait/sweep.txt 3
@@ -64,6 +65,19 @@ def expand(overrides: list[str]) -> list[list[str]]:
         key = override.get_key_element()
         axes.append([f"{key}={value}" for value in override.sweep_string_iterator()])
     return [list(task) for task in itertools.product(*axes)]
+
+
+def check_tasks(tasks: list[list[str]]) -> None:
+    """Check each task's overrides as `evogen-dist` would (compose the config, convert and
+    check it: cli.validate); raise SweepError naming the first bad task and why."""
+    from evogen_dist.cli import validate
+
+    for index, task in enumerate(tasks):
+        try:
+            validate(task)
+        except ValueError as exc:
+            reason = " ".join(str(exc).split())
+            raise SweepError(f"task {index} ({shlex.join(task)}): {reason}") from exc
 
 
 def read_sweep(path: Path) -> list[list[str]]:
@@ -184,6 +198,7 @@ def cmd_make(args: argparse.Namespace) -> int:
     out = Path(args.output or f"sweeps/{datetime.datetime.now():%Y%m%d-%H%M%S}/{SWEEP_FILE}")
     if out.exists() and not args.force:
         raise SweepError(f"{out} exists (its tasks may have run); use another -o, or --force")
+    check_tasks(tasks)
     write_sweep(out, tasks, shlex.join(["evogen-sweep", *args.overrides]))
     print(f"wrote {len(tasks)} tasks to {out}; submit with:")
     print(f"  {submit_command(out, len(tasks))}")

@@ -23,6 +23,8 @@ import pytest
 from conftest import BIN, command
 from evogen_dist.runlog import open_run
 
+pytestmark = pytest.mark.integration  # every test reads runs made by real mpirun jobs
+
 ANALYZE = str(BIN / "evogen-analyze")
 TINY = ["optimizer.popsize=6", "optimizer.max_generations=3", "sim.duration=0.5"]
 SWEEP = [("per_joint", 0, None), ("per_joint", 1, None), ("mirrored", 0, 2), ("mirrored", 1, None)]

@@ -15,6 +15,8 @@ import pytest
 from conftest import BIN, TINY, command, run_cli
 from evogen_dist.runlog import open_run
 
+pytestmark = pytest.mark.integration  # real mpirun / SLURM / subprocess jobs
+
 
 def costs_and_genomes(path):
     with open_run(path) as run:
@@ -151,6 +153,9 @@ def test_kill_minus_nine_of_a_rank_ends_the_job(workdir):
     ("sim.duration=-1", "sim.duration"),
     ("cost.w_fall=-3", "cost.w_fall"),
     ("optimizer.popsiz=8", "popsiz"),
+    ("+optimizer.max_generation=30", "did you mean optimizer.max_generations?"),
+    ("optimizer.max_generation=30", "did you mean optimizer.max_generations?"),
+    ("creature=mjcf creature.path=/nonexistent.xml creature.legs=[a,b]", "creature.legs"),
     ("run.path=/proc/forbidden/run.h5", "/proc/forbidden/run.h5"),
     ("creature=mjcf", "creature.path"),
     ("creature=mjcf creature.path=/nonexistent.xml", "/nonexistent.xml"),

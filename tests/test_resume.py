@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -13,6 +15,8 @@ import pytest
 
 from conftest import command, run_cli
 from evogen_dist.runlog import open_run
+
+pytestmark = pytest.mark.integration  # real mpirun / SLURM / subprocess jobs
 
 BUDGET = ["optimizer.popsize=6", "optimizer.max_generations=8", "sim.duration=0.5", "seed=4"]
 
@@ -155,3 +159,31 @@ def test_resume_of_a_run_with_other_cost_terms_is_one_line_and_touches_nothing(t
     assert len(lines) == 1 and "cost terms" in lines[0] and "spin" in lines[0], lines
     assert "Traceback" not in refused.stdout + refused.stderr
     assert path.read_bytes() == before
+
+
+def test_resume_under_other_physics_versions_is_refused_unless_insisted(tmp_path, uninterrupted):
+    """A run started under another MuJoCo (here: its logged versions say 4.0.0 and numpy 1.0)
+    is refused in one line naming both, before the file is touched; with
+    run.allow_other_versions=true it continues, says so, and says where it continues from."""
+    path = tmp_path / "run.h5"
+    killed_after(path, 2)
+    with h5py.File(path, "a") as f:
+        versions = json.loads(f.attrs["versions"])
+        f.attrs["versions"] = json.dumps({**versions, "mujoco": "4.0.0", "numpy": "1.0"})
+    before = path.read_bytes()
+    refused = run_cli([f"resume={path}"], timeout=60)
+    assert refused.returncode == 2, refused.stderr
+    lines = refused.stderr.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert f"mujoco 4.0.0 -> {versions['mujoco']}" in lines[0] and "numpy 1.0" in lines[0]
+    assert "run.allow_other_versions=true" in lines[0]
+    assert path.read_bytes() == before
+    insisted = run_cli([f"resume={path}", "run.allow_other_versions=true"], ranks=2)
+    assert insisted.returncode == 0, insisted.stderr
+    said = insisted.stdout + insisted.stderr
+    assert "may simulate other physics" in said
+    with open_run(path) as run:
+        n_logged = int(re.search(r"resuming .*: (\d+) generation\(s\) logged", said)[1])
+        assert f"simulating from generation {n_logged} of 8" in said and n_logged >= 2
+        # same machine, so the continuation is in fact the uninterrupted run
+        np.testing.assert_array_equal(run.costs, uninterrupted[1])

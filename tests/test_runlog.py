@@ -289,6 +289,7 @@ def test_no_pickle_only_numbers_and_strings(tmp_path: Path) -> None:
 # -- live reading --------------------------------------------------------------------------
 
 
+@pytest.mark.integration
 def test_reader_in_another_process_sees_a_consistent_prefix(tmp_path: Path) -> None:
     path = tmp_path / "run.h5"
     with RunWriter.create(path, make_header()) as writer:
@@ -322,6 +323,7 @@ def test_in_process_reader_sees_a_live_run(tmp_path: Path) -> None:
         assert_run_matches(run, 2)
 
 
+@pytest.mark.integration
 @pytest.mark.skipif(shutil.which("h5ls") is None, reason="h5ls (Debian hdf5-tools) not installed")
 def test_h5ls_lists_a_live_file(tmp_path: Path) -> None:
     path = tmp_path / "run.h5"
@@ -344,6 +346,7 @@ def test_h5ls_lists_a_live_file(tmp_path: Path) -> None:
 # -- crashes and resume --------------------------------------------------------------------
 
 
+@pytest.mark.integration
 def test_kill9_at_random_moments_loses_nothing_complete(tmp_path: Path) -> None:
     """SIGKILL a writer 20 times at random moments (also mid-append, also mid-resume); after
     every kill the file must hold at least every generation whose append had returned,
@@ -532,7 +535,7 @@ def test_another_hdf5_file(tmp_path: Path) -> None:
 def test_create_refuses_an_existing_file(tmp_path: Path) -> None:
     path = tmp_path / "run.h5"
     path.write_bytes(b"precious")
-    with pytest.raises(RunLogError, match="exists; pass overwrite=True"):
+    with pytest.raises(RunLogError, match="exists; replace it with run.overwrite=true"):
         RunWriter.create(path, make_header())
     assert path.read_bytes() == b"precious"
 

@@ -204,7 +204,7 @@ def test_prior_is_for_per_joint_only():
 
 def test_deviations_start_with_the_smaller_step():
     """make_es samples the deviation entries with sigma0 * prior_scale (pycma's CMA_stds)."""
-    from evogen_dist.driver import make_es
+    from evogen_dist.schedule import make_es
 
     cfg = Config(sharing=PRIOR)
     cfg.optimizer.popsize = 400
@@ -218,7 +218,7 @@ def test_deviations_start_with_the_smaller_step():
 def test_held_search_then_continued_with_the_deviations_free():
     """make_es(held=True) keeps every deviation at zero; make_es(after=held) starts from the
     held search's mean and steps, the deviations at prior_scale times the mean step."""
-    from evogen_dist.driver import make_es
+    from evogen_dist.schedule import make_es
 
     cfg = Config(sharing=PRIOR)
     gm = build_genome_map(BODY, PRIOR)

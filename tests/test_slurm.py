@@ -24,6 +24,8 @@ from evogen_dist.runlog import open_run
 from evogen_dist.sweep import expand, format_status, read_sweep, sweep_status
 from evogen_dist.sweep import main as sweep_main
 
+pytestmark = pytest.mark.integration  # real mpirun / SLURM / subprocess jobs
+
 REPO = Path(__file__).resolve().parents[1]
 TESTBED = REPO / "slurm" / "testbed"
 STATE = Path(os.environ.get("EVOGEN_SLURM_DIR", "/tmp/evogen-slurm"))

@@ -1,0 +1,124 @@
+"""Bring-your-own creatures as a new user meets them: legs given on the command line or found
+under a spine, a creature YAML of one's own, run files named after the model, MuJoCo's own
+words (line numbers included) when a file does not parse."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import h5py
+import pytest
+
+from conftest import TINY, compose_config, run_cli
+from evogen_dist.config import ConfigError, CreatureConfig, SharingConfig
+from evogen_dist.creatures import build_creature
+from evogen_dist.sharing import build_genome_map
+
+DATA = Path(__file__).resolve().parent / "data"
+CENTIPEDE = DATA / "centipede.xml"
+QUICK = [*TINY, "optimizer.max_generations=1", "validation.candidates=0"]
+
+
+def legs_of(path: Path) -> list:
+    with h5py.File(path, "r") as file:
+        return json.loads(file.attrs["legs"])
+
+
+def test_legs_hanging_from_a_spine_are_found_and_mirrored():
+    creature = build_creature(CreatureConfig(name="mjcf", path=str(CENTIPEDE)), timestep=0.004)
+    names = creature.joint_names
+    legs = [(leg.name, [names[j] for j in leg.joints], leg.side) for leg in creature.legs]
+    assert [name for name, _, _ in legs] == ["l0", "r0", "l1", "r1", "l2", "r2", "l3", "r3"]
+    assert all(joints == [f"{name}_swing", f"{name}_lift", f"{name}_bend"]
+               for name, joints, _ in legs)
+    assert [side for _, _, side in legs] == [1, -1] * 4
+    in_legs = {j for leg in creature.legs for j in leg.joints}
+    assert [names[j] for j in range(len(names)) if j not in in_legs] == \
+        ["spine1", "spine2", "spine3"]
+    gmap = build_genome_map(creature, SharingConfig(mode="mirrored"))
+    assert gmap.reference_leg == "l0"
+    assert gmap.copied_legs == ("r0", "l1", "r1", "l2", "r2", "l3", "r3")
+
+
+@pytest.mark.integration
+def test_legs_given_on_the_command_line_are_used_logged_and_said(workdir):
+    legs = "{front:[l0_swing,l0_lift,l0_bend],back:[l3_swing,l3_lift,l3_bend]}"
+    proc = run_cli([*QUICK, "creature=mjcf", f"creature.path={CENTIPEDE}", "sharing=mirrored",
+                    f"creature.legs={legs}", "run.path=legs.h5"])
+    assert proc.returncode == 0, proc.stderr
+    said = proc.stdout + proc.stderr
+    assert "legs, from creature.legs: front (left: l0_swing, l0_lift, l0_bend); back (left:" \
+        in said
+    assert "front is learned and copied to back" in said
+    assert legs_of(workdir / "legs.h5") == [
+        ["front", ["l0_swing", "l0_lift", "l0_bend"], 1],
+        ["back", ["l3_swing", "l3_lift", "l3_bend"], 1]]
+
+
+@pytest.mark.integration
+def test_found_legs_are_said_in_the_first_lines(workdir):
+    proc = run_cli([*QUICK, "creature=mjcf", f"creature.path={CENTIPEDE}", "sharing=mirrored"])
+    assert proc.returncode == 0, proc.stderr
+    said = proc.stdout + proc.stderr
+    assert "legs, found from the kinematic tree: l0 (left: l0_swing, l0_lift, l0_bend); " \
+        "r0 (right: r0_swing" in said
+    assert "joints in no leg, each with its own parameters: spine1, spine2, spine3" in said
+    assert "l0 is learned and copied to r0, l1, r1, l2, r2, l3, r3" in said
+    # the default file is named after the model, so a second creature does not collide
+    assert [leg[0] for leg in legs_of(workdir / "runs/centipede-mirrored-seed0.h5")] == \
+        ["l0", "r0", "l1", "r1", "l2", "r2", "l3", "r3"]
+
+
+@pytest.mark.integration
+def test_a_creature_yaml_of_ones_own_in_config_dir(workdir):
+    (workdir / "mine/creature").mkdir(parents=True)
+    (workdir / "mine/creature/beast.yaml").write_text(
+        f"defaults:\n  - mjcf\npath: {CENTIPEDE}\nlegs:\n  a: [l0_swing, l0_lift, l0_bend]\n"
+        "  b: [r0_swing, r0_lift, r0_bend]\n")
+    proc = run_cli(["--config-dir", str(workdir / "mine"), "creature=beast", *QUICK,
+                    "sharing=mirrored", "run.path=beast.h5"])
+    assert proc.returncode == 0, proc.stderr
+    assert [leg[0] for leg in legs_of(workdir / "beast.h5")] == ["a", "b"]
+    (workdir / "mine/creature/typo.yaml").write_text(
+        f"defaults:\n  - mjcf\npath: {CENTIPEDE}\nkp_scal: 3\n")
+    proc = run_cli(["--config-dir", str(workdir / "mine"), "creature=typo", *QUICK])
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "creature/typo" in lines[0] and "kp_scal" in lines[0], lines
+
+
+@pytest.mark.parametrize("model, stem", [("ant_like.xml", "ant_like"),
+                                         ("robot_dog.xml", "robot_dog")])
+def test_default_run_file_carries_the_model_name(model, stem):
+    cfg = compose_config("creature=mjcf", f"creature.path={DATA / model}", "seed=3",
+                         "sharing=mirrored")
+    assert cfg.run.path == f"runs/{stem}-mirrored-seed3.h5"
+    assert compose_config("creature=hexapod").run.path == "runs/hexapod-per_joint-seed0.h5"
+
+
+@pytest.mark.parametrize("text, where", [
+    ("<mujoco>\n<worldbody>\n<body>\n<geom size='1'/>\n</bodz>\n</worldbody>\n</mujoco>\n",
+     "Line number=3"),
+    ("<mujoco>\n<worldbody>\n<body>\n<geom size='1' foo='2'/>\n</body>\n</worldbody>\n"
+     "</mujoco>\n", "line 4"),
+])
+@pytest.mark.integration
+def test_a_file_that_does_not_parse_keeps_mujocos_line_number(workdir, text, where):
+    (workdir / "broken.xml").write_text(text)
+    with pytest.raises(ConfigError, match=where):
+        build_creature(CreatureConfig(name="mjcf", path=str(workdir / "broken.xml")),
+                       timestep=0.004)
+    proc = run_cli([*QUICK, "creature=mjcf", "creature.path=broken.xml"])
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and where in lines[0] and "broken.xml" in lines[0], proc.stderr
+
+
+@pytest.mark.integration
+def test_an_existing_file_names_the_override_that_replaces_it(workdir):
+    (workdir / "taken.h5").write_bytes(b"precious")
+    proc = run_cli([*QUICK, "run.path=taken.h5"])
+    assert proc.returncode == 2
+    assert "run.overwrite=true" in proc.stderr and "overwrite=True" not in proc.stderr
+    assert (workdir / "taken.h5").read_bytes() == b"precious"
