@@ -104,15 +104,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("test", help="the paper's test: replay for ~60 s, judge speed, "
                                     "drift, falls")
     p.add_argument("run", metavar="RUN.h5")
-    p.add_argument("--seconds", "-s", type=_positive_float, default=60.0,
-                   help="test duration in s (default 60)")
+    p.add_argument("--seconds", "-s", type=_positive_float, default=None,
+                   help="test duration in s (default: the run's validation.seconds, 60)")
     _candidate_options(p)
-    p.add_argument("--min-speed-bl", type=_non_negative_float, default=1.0,
-                   help="least mean forward speed, body lengths/s (default 1.0)")
-    p.add_argument("--max-drift-ratio", type=_non_negative_float, default=0.25,
-                   help="largest |sideways drift| / forward distance (default 0.25)")
-    p.add_argument("--max-yaw-deg", type=_non_negative_float, default=45.0,
-                   help="largest |heading change| during the test, degrees (default 45)")
+    p.add_argument("--min-speed-bl", type=_non_negative_float, default=None,
+                   help="least mean forward speed, body lengths/s (default: the run's "
+                        "validation.min_speed_bl, 1.0)")
+    p.add_argument("--max-drift-ratio", type=_non_negative_float, default=None,
+                   help="largest |sideways drift| / forward distance (default: the run's "
+                        "validation.max_drift_ratio, 0.25)")
+    p.add_argument("--max-yaw-deg", type=_non_negative_float, default=None,
+                   help="largest |heading change| during the test, degrees (default: the "
+                        "run's validation.max_yaw_deg, 45)")
     p.add_argument("--max-cot", type=_non_negative_float, default=None,
                    help="largest cost of transport W/(m g d) (default: not checked)")
     p.add_argument("--allow-fall", action="store_true", help="a fall does not fail the test")
@@ -203,14 +206,14 @@ def _compare(args: argparse.Namespace) -> int:
 
 def _test(args: argparse.Namespace) -> int:
     from evogen_dist.analysis import replay, runs
+    from evogen_dist.judge import Limits
 
     run = runs.load(args.run)
     cand = runs.candidate(run, args.generation, args.index)
-    thresholds = replay.Thresholds(min_speed_bl=args.min_speed_bl,
-                                   max_drift_ratio=args.max_drift_ratio,
-                                   max_yaw_deg=args.max_yaw_deg, allow_fall=args.allow_fall,
-                                   max_cot=args.max_cot)
-    result = replay.run_test(run, cand, seconds=args.seconds, thresholds=thresholds,
+    limits = Limits.of(runs.config(run).validation, min_speed_bl=args.min_speed_bl,
+                       max_drift_ratio=args.max_drift_ratio, max_yaw_deg=args.max_yaw_deg,
+                       allow_fall=args.allow_fall, max_cot=args.max_cot)
+    result = replay.run_test(run, cand, seconds=args.seconds, limits=limits,
                              early_stop=args.early_stop, progress=not args.no_progress)
     print(json.dumps(result.as_dict(), indent=2) if args.json else replay.format_test(result))
     return EXIT_OK if result.passed else EXIT_FAIL

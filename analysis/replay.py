@@ -20,15 +20,13 @@ from numpy.typing import NDArray
 
 from evogen_dist import signals
 from evogen_dist.config import Config, SignalConfig
-from evogen_dist.cost import GRAVITY
 from evogen_dist.evaluate import build_simulator
+from evogen_dist.judge import Limits, judge
 from evogen_dist.rollout import Episode
 from evogen_dist.runlog import Run
 
 from evogen_dist.analysis.body import Body, body_of, joint_params as genome_joint_params
 from evogen_dist.analysis.runs import AnalysisError, Candidate, config
-
-DEFAULT_TEST_S = 60.0
 
 
 def reference_ctrl(params: NDArray[np.float64], *, n_steps: int, timestep: float,
@@ -37,9 +35,8 @@ def reference_ctrl(params: NDArray[np.float64], *, n_steps: int, timestep: float
     """(T, nu) servo targets of joint params (J, 5) (a, omega, theta, lambda, center) at
     t = k timestep, k < n_steps: center + f(t), clipped to each actuator's ctrlrange (rad)."""
     per_actuator = params[actuator_joint]
-    return signals.targets(per_actuator[:, :4], np.arange(n_steps) * timestep, signal,
-                           center=per_actuator[:, 4], lower=ctrl_range[:, 0],
-                           upper=ctrl_range[:, 1])
+    return signals.servo_targets(per_actuator[:, :4], n_steps, timestep, signal,
+                                 center=per_actuator[:, 4], joint_range=ctrl_range)
 
 
 @dataclass(frozen=True)
@@ -89,17 +86,6 @@ def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None
 
 
 @dataclass(frozen=True)
-class Thresholds:
-    """What passes the test."""
-
-    min_speed_bl: float = 1.0  # body lengths per second, forward
-    max_drift_ratio: float = 0.25  # |sideways drift| / forward distance
-    max_yaw_deg: float = 45.0  # largest |heading change| during the test, degrees
-    allow_fall: bool = False
-    max_cot: float | None = None  # cost of transport W / (m g d), -
-
-
-@dataclass(frozen=True)
 class GaitReport:
     """The test's numbers (SI, angles in degrees) and verdicts."""
 
@@ -140,47 +126,35 @@ class GaitReport:
         return {**asdict(self), "passed": self.passed}
 
 
-def run_test(run: Run, cand: Candidate, *, seconds: float = DEFAULT_TEST_S,
-             thresholds: Thresholds = Thresholds(), early_stop: bool | None = None,
+def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
+             limits: Limits | None = None, early_stop: bool | None = None,
              progress: bool = True) -> GaitReport:
-    """Replay `cand` for `seconds` and judge it against `thresholds`."""
+    """Replay `cand` for `seconds` (default: the run's validation.seconds) and judge it
+    (judge.py) by `limits` (default: the run's validation limits)."""
     cfg = config(run)
-    rep = replay(run, cand, seconds=seconds, early_stop=early_stop, progress=progress, cfg=cfg)
+    limits = limits or Limits.of(cfg.validation)
+    rep = replay(run, cand, seconds=seconds or cfg.validation.seconds, early_stop=early_stop,
+                 progress=progress, cfg=cfg)
     ep, body = rep.episode, rep.body
-    simulated = ep.simulated
-    ended = ep.fall_time  # the episode's end: the fall, the divergence, or the planned length
-    speed = ep.distance / ended if ended > 0 else 0.0
-    forward = ep.distance > 0
+    verdict = judge(ep, body_length=body.body_length, mass=body.mass, limits=limits)
     if ep.diverged:
-        yaw_change = max_yaw = turn_rate = None
+        yaw_change = turn_rate = None
     else:  # until the end: the heading of a fallen body is meaningless
-        yaw_change, max_yaw = math.degrees(ep.heading), math.degrees(ep.max_yaw)
-        turn_rate = math.degrees(ep.turn_rate) * 60.0
-    drift_ratio = abs(ep.drift) / ep.distance if forward else None
-    cot = ep.work / (body.mass * GRAVITY * ep.distance) if forward else None
-    speed_bl = speed / body.body_length
-    checks = {
-        "no divergence": not ep.diverged,
-        "no fall": thresholds.allow_fall or not ep.fell,
-        "speed": speed_bl >= thresholds.min_speed_bl,
-        "drift": drift_ratio is not None and drift_ratio <= thresholds.max_drift_ratio,
-        "heading": max_yaw is not None and max_yaw <= thresholds.max_yaw_deg,
-    }
-    if thresholds.max_cot is not None:
-        checks["cost of transport"] = cot is not None and cot <= thresholds.max_cot
+        yaw_change, turn_rate = math.degrees(ep.heading), math.degrees(ep.turn_rate) * 60.0
     return GaitReport(
         run=str(run.path), candidate=cand.label, generation=cand.generation, index=cand.index,
-        planned_s=rep.ctrl.shape[0] * rep.timestep, simulated_s=simulated,
+        planned_s=rep.ctrl.shape[0] * rep.timestep, simulated_s=ep.simulated,
         early_stop=cfg.sim.early_stop if early_stop is None else early_stop,
-        distance_m=ep.distance, drift_m=ep.drift, speed_m_s=speed,
-        body_length_m=body.body_length, speed_bl_s=speed_bl, drift_ratio=drift_ratio,
+        distance_m=ep.distance, drift_m=ep.drift, speed_m_s=verdict.speed_m_s,
+        body_length_m=body.body_length, speed_bl_s=verdict.speed_bl_s,
+        drift_ratio=verdict.drift_ratio,
         heading_deg=math.degrees(math.atan2(ep.drift, ep.distance)),
-        yaw_change_deg=yaw_change, max_abs_yaw_deg=max_yaw, turn_rate_deg_min=turn_rate,
-        fell=ep.fell,
+        yaw_change_deg=yaw_change, max_abs_yaw_deg=verdict.max_abs_yaw_deg,
+        turn_rate_deg_min=turn_rate, fell=ep.fell,
         fall_time_s=ep.fall_time if ep.fell else None, diverged=ep.diverged,
         max_height_m=ep.max_height, work_j=ep.work, mass_kg=body.mass,
-        cost_of_transport=cot, logged_distance_m=cand.distance,
-        learning_s=run.header.duration, checks=checks, limits=asdict(thresholds))
+        cost_of_transport=verdict.cost_of_transport, logged_distance_m=cand.distance,
+        learning_s=run.header.duration, checks=verdict.checks, limits=asdict(limits))
 
 
 def format_test(result: GaitReport) -> str:

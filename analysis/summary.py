@@ -6,6 +6,7 @@ from collections import Counter
 
 import numpy as np
 
+from evogen_dist.progress import clock
 from evogen_dist.runlog import Run
 
 from evogen_dist.analysis.runs import config
@@ -81,12 +82,6 @@ def summarize(run: Run, *, with_body: bool = True) -> dict:
     return out
 
 
-def _clock(seconds: float) -> str:
-    minutes, secs = divmod(int(round(seconds)), 60)
-    hours, minutes = divmod(minutes, 60)
-    return f"{hours}:{minutes:02d}:{secs:02d}" if hours else f"{minutes}:{secs:02d}"
-
-
 def format_summary(s: dict) -> str:
     """The summary as text (what `evogen-analyze summary` prints)."""
     state = {"live": "LIVE (a writer is appending)", "finished": "finished",
@@ -96,7 +91,7 @@ def format_summary(s: dict) -> str:
     if s["max_evaluations"]:
         budget.append(f"{s['max_evaluations']} evaluations")
     if s["max_wall_time_s"]:
-        budget.append(f"{_clock(s['max_wall_time_s'])} wall time")
+        budget.append(f"{clock(s['max_wall_time_s'])} wall time")
     omega = ", one omega for all joints" if s["shared_omega"] else ""
     lines = [
         f"run       {s['path']}",
@@ -133,7 +128,7 @@ def format_summary(s: dict) -> str:
                f"{gait['validation_s']:g} s" if gait["tried"] else "the best (not validated)")
         lines.append(f"gait      generation {gait['generation']}, index {gait['index']}, cost "
                      f"{gait['cost']:.4f}: {how}")
-    time_line = f"time      {_clock(s['wall_time_s'])} wall time"
+    time_line = f"time      {clock(s['wall_time_s'])} wall time"
     if s["mean_generation_s"] is not None:
         time_line += f", {s['mean_generation_s']:.2f} s per generation"
     if s["evaluations_per_s"]:

@@ -171,6 +171,8 @@ def main() -> None:
     parser.add_argument("--no-readme", action="store_true")
     parser.add_argument("--table-only", action="store_true",
                         help="only rewrite README's table from the rows already in --out")
+    parser.add_argument("--runs-dir", type=Path, default=None,
+                        help="keep the run files here (default: a temporary folder)")
     parser.add_argument("--update", action="store_true",
                         help="keep the rows in --out that this grid does not measure again "
                              "(the same overrides only)")
@@ -188,9 +190,11 @@ def main() -> None:
             for c in args.creatures.split(",")    # still covers every creature
             for s in args.sharing.split(",")]
     rows = kept_rows(out, grid, extra) if args.update else []
-    with tempfile.TemporaryDirectory(prefix="evogen-gaits-") as folder:
+    with tempfile.TemporaryDirectory(prefix="evogen-gaits-") as scratch:
+        folder = args.runs_dir or Path(scratch)
+        folder.mkdir(parents=True, exist_ok=True)
         for creature, sharing, seed in grid:
-            row = learn_and_test(creature, sharing, seed, Path(folder), extra)
+            row = learn_and_test(creature, sharing, seed, folder, extra)
             rows.append({**row, "made_by": command,
                          "date": datetime.now(timezone.utc).strftime("%Y-%m-%d")})
             save(out, rows, extra)

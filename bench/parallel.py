@@ -213,7 +213,8 @@ def master_work(scratch: Path, *, durable: bool, generations: int = 12
     """Median seconds per generation of the master's own work, per popsize: CMA-ES ask + tell,
     the best record (on an improvement), RunWriter.append (durable, as the driver's; with a
     new best every 4th generation, whose append also rewrites the best slots)."""
-    from evogen_dist.driver import Master, StopRequest
+    from evogen_dist.driver import Master
+    from evogen_dist.stopping import StopRequest
     from evogen_dist.schedule import make_es
     from evogen_dist.runlog import Generation, RunWriter
 

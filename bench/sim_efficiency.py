@@ -48,7 +48,7 @@ def standing_genomes(ev, share: int) -> np.ndarray:
     """(P, D) every magnitude a at 0 (the lower end of its interval), the rest mid-interval."""
     names = ev.genome_map.names
     genome = np.array([0.0 if n.endswith(".a") else 0.5 for n in names])
-    a = ev.joint_params(genome)[:, 0]
+    a = ev.signal_params(genome)[:, 0]
     if np.any(a != 0):
         raise RuntimeError(f"standing genome: expected a = 0 everywhere, got {a}")
     return np.tile(genome, (share, 1))

@@ -84,7 +84,7 @@ def fallback_test(path: Path, g: int, i: int) -> dict:
     ev = Evaluator(cfg, creature)
     dt = ev.model.opt.timestep
     n = round(TEST_S / dt)
-    f = signals.evaluate(ev.joint_params(genome), np.arange(n) * dt, cfg.signal)
+    f = signals.evaluate(ev.signal_params(genome), np.arange(n) * dt, cfg.signal)
     lo, hi = creature.joint_range.T
     ctrl = np.clip(creature.center + f, lo, hi)
     sim0 = ev.simulators[0]

@@ -5,16 +5,13 @@ defaults:
   - schema
   - creature: quadruped
   - sharing: per_joint
-  - cost: default
-  - sim: default
-  - optimizer: default
   - _self_
 
 seed: 0
 resume: null  # path of a run file to continue
 
-# validation.* (the run's gait) and run.* (its file) take their defaults from the schema,
-# evogen_dist/config.py, the one place where every default, unit and allowed value is written.
+# Every default, unit and allowed value is written once, in the schema (evogen_dist/config.py);
+# the group files creature/ and sharing/ hold only what their choice changes.
 
 hydra:
   job:

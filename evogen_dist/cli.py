@@ -14,17 +14,8 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import sys  # noqa: E402
-from dataclasses import replace  # noqa: E402
-from typing import Any  # noqa: E402
 
 PROG = "evogen-dist"
-# Overrides a resumed run may change; anything else must equal the logged run's value.
-RESUMABLE_CHANGES = ("resume", "optimizer.max_generations", "optimizer.max_evaluations",
-                     "optimizer.max_wall_time", "sim.threads", "run.overwrite",
-                     "run.allow_other_versions", "validation.candidates", "validation.seconds",
-                     "validation.max_drift_ratio", "validation.max_yaw_deg")
-
-
 def fail(message: str) -> None:
     print(f"{PROG}: error: {' '.join(message.split())}", file=sys.stderr)
 
@@ -69,7 +60,7 @@ def _parse_command_line(argv: list[str]):
     return args, overrides
 
 
-def validate(argv: list[str]) -> None:
+def check_command_line(argv: list[str]) -> None:
     """Compose and check the config before Hydra starts a job, so that any mistake is a
     one-line error (raises ValueError with that line). Honours --config-dir, --config-path
     and --config-name as the job will."""
@@ -97,55 +88,17 @@ def validate(argv: list[str]) -> None:
         raise ValueError(_flatten_error(exc)) from None
 
 
-def _get(obj: Any, dotted: str) -> Any:
-    for part in dotted.split("."):
-        obj = getattr(obj, part)
-    return obj
-
-
-def resumed_config(cfg, overrides: list[str]):
-    """The logged run's config, with the overrides a resume may change applied.
-
-    Raises ConfigError when an override would change the problem being solved."""
-    from evogen_dist.config import ConfigError, from_yaml
-    from evogen_dist.runlog import open_run
-
-    with open_run(cfg.resume) as logged:
-        stored = from_yaml(logged.config_yaml)
-    stored = replace(stored, resume=cfg.resume)
-    for override in overrides:
-        key = override.split("=", 1)[0].lstrip("+~")
-        if key in RESUMABLE_CHANGES or key.startswith("hydra"):
-            continue
-        if key == "run.path" and os.path.abspath(cfg.run.path) == os.path.abspath(cfg.resume):
-            continue
-        try:
-            new, old = _get(cfg, key), _get(stored, key)
-        except AttributeError:
-            continue
-        if new != old:
-            shown_new = getattr(new, "name", getattr(new, "mode", new))
-            shown_old = getattr(old, "name", getattr(old, "mode", old))
-            raise ConfigError(f"resume: {key}={shown_new} differs from the logged run's "
-                              f"{shown_old!s}; a resumed run keeps its problem (start a new "
-                              "run with another run.path instead)")
-    for key in RESUMABLE_CHANGES[1:]:
-        section, name = key.split(".")
-        if any(o.split("=", 1)[0] == key for o in overrides):
-            setattr(getattr(stored, section), name, _get(cfg, key))
-    return stored
-
-
 def _master(cluster, stop) -> int:
     import hydra
     from hydra.core.hydra_config import HydraConfig
 
     from evogen_dist import driver
     from evogen_dist.config import ConfigError, register_configs, to_typed
+    from evogen_dist.resume import ResumeMismatch, resumed_config
     from evogen_dist.runlog import RunLogError
 
     try:
-        validate(sys.argv[1:])
+        check_command_line(sys.argv[1:])
     except ValueError as exc:
         fail(str(exc))
         return driver.EXIT_BAD_INPUT
@@ -160,7 +113,7 @@ def _master(cluster, stop) -> int:
             if cfg.resume:
                 cfg = resumed_config(cfg, overrides)
             codes.append(driver.run_master(cfg, cluster, " ".join([PROG] + sys.argv[1:]), stop))
-        except (ConfigError, RunLogError, driver.ResumeMismatch) as exc:
+        except (ConfigError, RunLogError, ResumeMismatch) as exc:
             fail(str(exc))
             codes.append(driver.EXIT_BAD_INPUT)
 
@@ -172,12 +125,12 @@ def main() -> None:
     from evogen_dist.stopping import StopRequest
 
     stop = StopRequest().install()
-    from evogen_dist import driver
+    from evogen_dist import driver, protocol
     from evogen_dist.cluster import Cluster
 
     cluster = Cluster()
     if not cluster.is_master:
-        sys.exit(driver.serve(cluster))
+        sys.exit(protocol.serve(cluster))
     code = driver.EXIT_FAILED
     try:
         code = _master(cluster, stop)
@@ -187,7 +140,7 @@ def main() -> None:
         print(f"{PROG}: stopped at once (second Ctrl-C)", file=sys.stderr)
         cluster.abort(130)
     finally:
-        driver.shutdown(cluster, code)
+        protocol.shutdown(cluster, code)
     sys.exit(code)
 
 

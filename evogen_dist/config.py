@@ -14,17 +14,48 @@ import math
 import os
 import typing
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any, Dict, List, Optional
 
 PARAM_KINDS = ("a", "omega", "theta", "lambda")
 """The four signal parameters of Eq. 1: magnitude (rad), angular frequency (rad/s), phase (rad),
 impulse shape (-)."""
 
-CREATURES = ("quadruped", "hexapod", "biped_ball", "mjcf")
-SHARING_MODES = ("per_joint", "mirrored")
-SHARING_PRIORS = ("none", "mirrored")
-REGULATORS = ("atanh", "asinh", "power")
-AGGREGATES = ("worst", "mean")
+
+
+# The choices of the string-valued settings: OmegaConf refuses any other value, naming the key.
+# StrEnum members are their names as strings (cfg.sharing.mode == "mirrored").
+class CreatureName(StrEnum):
+    quadruped = "quadruped"
+    hexapod = "hexapod"
+    biped_ball = "biped_ball"
+    mjcf = "mjcf"
+
+
+class SharingMode(StrEnum):
+    per_joint = "per_joint"
+    mirrored = "mirrored"
+
+
+class Prior(StrEnum):
+    none = "none"
+    mirrored = "mirrored"
+
+
+class PhaseMode(StrEnum):
+    learned = "learned"
+    fixed = "fixed"
+
+
+class Regulator(StrEnum):
+    atanh = "atanh"
+    asinh = "asinh"
+    power = "power"
+
+
+class Aggregate(StrEnum):
+    worst = "worst"
+    mean = "mean"
 
 
 class ConfigError(ValueError):
@@ -35,7 +66,7 @@ class ConfigError(ValueError):
 class CreatureConfig:
     """Which body to simulate, and the size parameters of the built-in bodies (metres, kg/m^3)."""
 
-    name: str = "quadruped"  # quadruped | hexapod | biped_ball | mjcf
+    name: CreatureName = CreatureName.quadruped
     path: Optional[str] = None  # mjcf: the MJCF file
     # mjcf: {leg: [its hinge joints hip to foot]}; null: found from the kinematic tree. Typed
     # Any, so that a mapping given on the command line replaces null (check() checks it).
@@ -66,17 +97,17 @@ class CreatureConfig:
 class SharingConfig:
     """Genome <-> per-joint signal parameters (the paper's Sec. 2.3 sharing choices)."""
 
-    mode: str = "per_joint"  # per_joint | mirrored
+    mode: SharingMode = SharingMode.per_joint
     free: List[str] = field(default_factory=lambda: list(PARAM_KINDS))  # learned kinds
     fixed: Dict[str, float] = field(default_factory=dict)  # value of every kind not free
     shared_omega: bool = True  # one frequency for all joints: the gait has one period
     reference_leg: Optional[str] = None  # mirrored: the leg that is learned; None: the first
-    phase: str = "learned"  # mirrored: learned | fixed per-leg phase offsets
+    phase: PhaseMode = PhaseMode.learned  # mirrored: learned or fixed per-leg phase offsets
     phase_offsets: Dict[str, float] = field(default_factory=dict)  # mirrored+fixed: leg -> rad
     # per_joint: none | mirrored. With mirrored, every joint of a copied leg has its own
     # deviation from the mirrored gait: held at zero for the first prior_fraction of
     # optimizer.max_generations, then searched with prior_scale times the step at that point.
-    prior: str = "none"
+    prior: Prior = Prior.none
     prior_fraction: float = 0.6
     prior_scale: float = 0.2
     # Search interval of each kind; the genome lives in [0, 1] and maps linearly onto these,
@@ -96,7 +127,7 @@ class SharingConfig:
 class SignalConfig:
     """The impulse-shape regulator beta(lambda) of Eq. 2 and its alternatives."""
 
-    regulator: str = "atanh"  # atanh (Eq. 2) | asinh | power
+    regulator: Regulator = Regulator.atanh  # atanh is Eq. 2
     beta_max: float = 8.0  # asinh/power: beta at |lambda| = 1
     power: float = 3.0  # power: beta = beta_max * sign(l) |l|^power
 
@@ -115,9 +146,11 @@ class CostConfig:
     w_energy: float = 0.0  # weight of the cost of transport W / (m g d), -
     target_speed: Optional[float] = None  # m/s; with w_speed, cost w_speed |v - v*|
     w_speed: float = 0.0  # s/m
-    w_drift: float = 0.0  # 1/m: per metre of sideways drift
-    w_heading: float = 0.0  # 1/rad: per radian of heading change (turning)
-    w_turn: float = 0.0  # s/rad: per rad/s of steady turning (the yaw's trend)
+    # Drift and heading keep gaits straight over the 60 s test, not only the learning episode.
+    w_drift: float = 0.5  # 1/m: per metre of sideways drift
+    w_heading: float = 1.0  # 1/rad: per radian of heading change (turning)
+    w_turn: float = 0.0  # s/rad: per rad/s of steady turning; 5 to 20 made gaits straighter
+    # but slower
     failure_cost: float = 1000.0  # a diverged simulation's cost (finite, never NaN)
 
 
@@ -137,7 +170,7 @@ class SimConfig:
     perturbations: int = 2  # number of perturbed starts beside the nominal one
     perturbation_scale: float = 0.3  # std of the start joint velocities, rad/s
     perturbation_seed: int = 1
-    aggregate: str = "worst"  # worst | mean
+    aggregate: Aggregate = Aggregate.worst
 
 
 @dataclass
@@ -157,14 +190,16 @@ class OptimizerConfig:
 
 @dataclass
 class ValidationConfig:
-    """Choosing the run's gait at its end (evogen_dist/validate.py): the lowest-cost of the
-    `candidates` best that, over `seconds` from every perturbed start of the learning
-    episodes, never falls and keeps its heading."""
+    """The paper's 60 s test and the run's gait (evogen_dist/judge.py, gait_choice.py): the gait
+    is the lowest-cost of the `candidates` best that, over `seconds` from every perturbed
+    start of the learning episodes, never falls and keeps its heading; `evogen-analyze test`
+    judges a replay by the same limits and, beside them, by its speed."""
 
     candidates: int = 16  # how many of the lowest-cost candidates are tried; 0: the best is it
-    seconds: float = 60.0  # s per validation episode
+    seconds: float = 60.0  # s per validation episode and, by default, per test
     max_drift_ratio: float = 0.25  # |sideways drift| / forward distance
     max_yaw_deg: float = 45.0  # largest |heading change|, degrees
+    min_speed_bl: float = 1.0  # body lengths/s the test asks for (the gait choice does not)
 
 
 @dataclass
@@ -255,7 +290,6 @@ def _positive(key: str, value: float | int | None, *, allow_zero: bool = False) 
 
 def check(cfg: Config) -> Config:
     """Cross-field checks a schema cannot express; raises ConfigError naming the key."""
-    _one_of("creature.name", cfg.creature.name, CREATURES)
     if cfg.creature.name == "mjcf" and not cfg.creature.path:
         raise ConfigError("creature.path: expected an MJCF file for creature=mjcf, got none")
     legs = cfg.creature.legs
@@ -272,12 +306,9 @@ def check(cfg: Config) -> Config:
         _positive(f"creature.{key}", getattr(cfg.creature, key), allow_zero=True)
 
     sh = cfg.sharing
-    _one_of("sharing.mode", sh.mode, SHARING_MODES)
-    _one_of("sharing.phase", sh.phase, ("learned", "fixed"))
-    _one_of("sharing.prior", sh.prior, SHARING_PRIORS)
     if sh.mode == "mirrored" and sh.prior != "none":
         raise ConfigError(f"sharing.prior: expected none with sharing.mode=mirrored (a prior "
-                          f"shapes per_joint's search), got {sh.prior!r}")
+                          f"shapes per_joint's search), got {sh.prior}")
     _positive("sharing.prior_scale", sh.prior_scale)
     if not 0.0 <= sh.prior_fraction < 1.0:
         raise ConfigError(f"sharing.prior_fraction: expected in [0, 1), got {sh.prior_fraction}")
@@ -320,7 +351,6 @@ def check(cfg: Config) -> Config:
     if sh.mode == "mirrored" and sh.phase == "fixed" and not sh.phase_offsets:
         raise ConfigError("sharing.phase_offsets: required (leg -> rad) with sharing.phase=fixed")
 
-    _one_of("signal.regulator", cfg.signal.regulator, REGULATORS)
     _positive("signal.beta_max", cfg.signal.beta_max)
     _positive("signal.power", cfg.signal.power)
 
@@ -347,7 +377,6 @@ def check(cfg: Config) -> Config:
         raise ConfigError(f"sim.threads: expected an integer >= 1, got {s.threads}")
     if s.perturbations < 0:
         raise ConfigError(f"sim.perturbations: expected an integer >= 0, got {s.perturbations}")
-    _one_of("sim.aggregate", s.aggregate, AGGREGATES)
 
     o = cfg.optimizer
     if o.popsize < 2:
@@ -369,6 +398,7 @@ def check(cfg: Config) -> Config:
         raise ConfigError(f"validation.candidates: expected an integer >= 0, got {v.candidates}")
     for key in ("seconds", "max_drift_ratio", "max_yaw_deg"):
         _positive(f"validation.{key}", getattr(v, key))
+    _positive("validation.min_speed_bl", v.min_speed_bl, allow_zero=True)
     if not cfg.run.path:
         raise ConfigError("run.path: expected a file path, got an empty string")
     return cfg

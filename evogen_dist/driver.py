@@ -12,8 +12,9 @@ Resume replays the logged generations through the same loop: CMA-ES is recreated
 and seed, each asked population is checked against the logged one, and the logged costs are
 told instead of simulating. Nothing but numbers is read from the file.
 
-Other ranks run `serve`: they build the same Evaluator from the config the master sends and
-evaluate their share of every population until told to stop.
+Other ranks run protocol.serve: they build the same Evaluator from the config the master
+sends and evaluate their share of every population until told to stop. The ES schedule is in
+schedule.py, resume's checks in resume.py, the lines a run prints in progress.py.
 """
 
 from __future__ import annotations
@@ -22,24 +23,23 @@ import logging
 import math
 import sys
 import time
-from dataclasses import dataclass, field
 from datetime import datetime, timezone
-from typing import Callable
 
 import cma
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist import __version__, config as config_module
+from evogen_dist import __version__, config as config_module, protocol
 from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered
 from evogen_dist.config import Config
-from evogen_dist.creatures import Creature, build_creature
-from evogen_dist.evaluate import Evaluation, Evaluator
-from evogen_dist.runlog import Best, Gait, Generation, Run, RunHeader, RunWriter, open_run
+from evogen_dist.creatures import build_creature
+from evogen_dist.evaluate import Evaluator
+from evogen_dist.progress import Progress, describe_legs
+from evogen_dist.resume import check_replayed, check_resumable
+from evogen_dist.runlog import Best, Gait, Generation, Run, RunHeader, RunWriter
 from evogen_dist.schedule import make_es, prior_switch, pycma_seed
-from evogen_dist.sharing import GenomeMap
-from evogen_dist.stopping import StopRequest, ignore_stop_signals
-from evogen_dist.validate import choose_gait, validation_starts
+from evogen_dist.stopping import StopRequest
+from evogen_dist.gait_choice import choose_gait, validation_starts
 
 log = logging.getLogger("evogen_dist")
 
@@ -47,53 +47,6 @@ EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 75  # EX_TEMPFAIL: stopped by a signal, resumable with resume=PATH
-
-_JOB, _EVALUATE, _END_JOB, _EXIT = "job", "evaluate", "end_job", "exit"
-
-
-class ResumeMismatch(ValueError):
-    """The logged populations are not what this machine's CMA-ES asks for on replay."""
-
-
-@dataclass
-class Progress:
-    """Budget bookkeeping and the per-generation line."""
-
-    cfg: Config
-    started: float = field(default_factory=time.perf_counter)
-    elapsed_before: float = 0.0  # s spent in earlier sessions of a resumed run
-
-    def elapsed(self) -> float:
-        return self.elapsed_before + time.perf_counter() - self.started
-
-    def eta(self, generations_done: int, evaluations: int) -> float:
-        o = self.cfg.optimizer
-        fractions = [generations_done / o.max_generations]
-        if o.max_evaluations:
-            fractions.append(evaluations / o.max_evaluations)
-        if o.max_wall_time:
-            fractions.append(self.elapsed() / o.max_wall_time)
-        done = max(fractions)
-        return self.elapsed() * (1 - done) / done if done > 0 else math.inf
-
-    def line(self, generation: int, evaluations: int, ev: Evaluation, sigma: float,
-             best_cost: float, wall: float) -> str:
-        """Progress after generation `generation` (0-based, as in the run file)."""
-        i_best = int(np.argmin(ev.costs))
-        return (f"gen {generation:4d}  evals {evaluations:6d}  best {best_cost:9.4f}  "
-                f"median {np.median(ev.costs):9.4f}  forward {ev.distance[i_best]:6.2f} m  "
-                f"sigma {sigma:.3f}  evals/s {len(ev.costs) / wall:6.1f}  "
-                f"elapsed {_clock(self.elapsed())}  "
-                f"eta {_clock(self.eta(generation + 1, evaluations))}")
-
-
-def _clock(seconds: float) -> str:
-    if not math.isfinite(seconds):
-        return "--:--"
-    minutes, secs = divmod(int(round(seconds)), 60)
-    if minutes >= 60:
-        return f"{minutes // 60}:{minutes % 60:02d}:{secs:02d}"
-    return f"{minutes}:{secs:02d}"
 
 
 def versions(cluster: Cluster) -> dict[str, str]:
@@ -124,7 +77,7 @@ class Master:
             genome_names=ev.genome_map.names, term_names=ev.term_names,
             popsize=self.cfg.optimizer.popsize, joint_names=c.joint_names,
             actuator_joints=c.joint_names, init_qpos=c.init_qpos, init_qvel=c.init_qvel,
-            regulator=self.cfg.signal.regulator, timestep=self.cfg.sim.timestep,
+            regulator=str(self.cfg.signal.regulator), timestep=self.cfg.sim.timestep,
             duration=ev.n_steps * self.cfg.sim.timestep, n_ctrl_steps=ev.n_steps,
             command=self.command, n_ranks=self.cluster.size, hosts=self.cluster.hosts,
             versions=versions(self.cluster),
@@ -134,7 +87,7 @@ class Master:
 
     def best_record(self, generation: int, index: int, genome: NDArray, cost: float,
                     terms: NDArray) -> Best:
-        params = self.evaluator.joint_params(genome)
+        params = self.evaluator.signal_params(genome)
         joint_params = np.column_stack([params, self.creature.center])
         ctrl = self.evaluator.targets(genome, self.evaluator.n_steps)
         return Best(generation=generation, index=index, genome=genome.copy(), cost=cost,
@@ -142,7 +95,7 @@ class Master:
 
     def evaluate(self, genomes: NDArray, generation: int) -> Gathered:
         """Collective: every rank evaluates its share of genomes (P, D)."""
-        self.cluster.broadcast((_EVALUATE, generation, len(genomes)))
+        protocol.request_evaluation(self.cluster, generation, len(genomes))
         return self.cluster.evaluate(self.evaluator.evaluate, genomes, generation,
                                      len(genomes), self.n_genes, self.n_terms)
 
@@ -180,11 +133,7 @@ class Master:
             candidates = np.array(asked)
             if generation < n_logged:  # replay: the log is the checkpoint
                 record = logged.generation(generation)
-                if not np.array_equal(candidates, record.genomes):
-                    raise ResumeMismatch(
-                        f"resume: generation {generation} of {writer.path} differs from what "
-                        "CMA-ES asks for on replay (another numpy, BLAS or package version?); "
-                        "the run cannot be continued bitwise")
+                check_replayed(candidates, record.genomes, generation, writer.path)
                 es.tell(asked, record.costs.tolist())
                 history.append(record)
                 generation += 1
@@ -232,7 +181,7 @@ class Master:
         return EXIT_OK
 
     def choose_gait(self, history: list[Generation]) -> Gait | None:
-        """The run's gait (evogen_dist/validate.py), on rank 0 alone."""
+        """The run's gait (evogen_dist/gait_choice.py), on rank 0 alone."""
         if not history:
             return None
         v = self.cfg.validation
@@ -265,75 +214,12 @@ class Master:
         log.info("analyse:  evogen-analyze summary %s", writer.path)
 
 
-_SIDES = {1: "left", -1: "right", 0: "midline"}
-
-
-def describe_legs(cfg: Config, creature: Creature, genome_map: GenomeMap) -> list[str]:
-    """The run's first lines about the body: which legs, where from, and how they share."""
-    origin = ("built in" if cfg.creature.name != "mjcf" else
-              "from creature.legs" if cfg.creature.legs else "found from the kinematic tree")
-    names = creature.joint_names
-    legs = "; ".join(f"{leg.name} ({_SIDES[leg.side]}: {', '.join(names[j] for j in leg.joints)})"
-                     for leg in creature.legs) or "none"
-    lines = [f"legs, {origin}: {legs}"]
-    in_legs = {j for leg in creature.legs for j in leg.joints}
-    loose = [name for j, name in enumerate(names) if j not in in_legs]
-    if loose:
-        lines.append(f"joints in no leg, each with its own parameters: {', '.join(loose)}")
-    if genome_map.reference_leg is not None:
-        own = [leg.name for leg in creature.legs if leg.name != genome_map.reference_leg
-               and leg.name not in genome_map.copied_legs]
-        copied = (f"{genome_map.reference_leg} is learned and copied to "
-                  f"{', '.join(genome_map.copied_legs)}")
-        if cfg.sharing.mode == "per_joint":  # the mirrored prior
-            copied = (f"the search starts mirrored ({copied}); from generation "
-                      f"{prior_switch(cfg, genome_map)} each copied joint also searches its "
-                      "own deviation (sharing.prior=mirrored)")
-        if own:
-            copied += f"; with their own parameters (another number of joints): {', '.join(own)}"
-        lines.append(copied)
-    return lines
-
-
-PHYSICS_PACKAGES = ("mujoco", "numpy", "cma")
-"""Packages whose version can change a run's numbers: the physics, the arrays, the search."""
-
-
-def check_resumable(path: str, header: RunHeader, allow_other_versions: bool = False) -> None:
-    """Raise ResumeMismatch, before the file is touched, if the run at `path` logged other
-    genome entries or cost terms than this version of evogen-dist makes, or was started with
-    other versions of PHYSICS_PACKAGES (unless allow_other_versions: then it only warns)."""
-    with open_run(path) as logged:
-        old = logged.header
-    changed = [f"{name} {old.versions.get(name, 'unknown')} -> {header.versions[name]}"
-               for name in PHYSICS_PACKAGES
-               if old.versions.get(name) != header.versions[name]]
-    if changed and allow_other_versions:
-        log.warning("resume: %s was started with other versions (%s): the continuation may "
-                    "simulate other physics than the run so far (run.allow_other_versions)",
-                    path, ", ".join(changed))
-    elif changed:
-        raise ResumeMismatch(
-            f"resume: {path} was started with other versions ({', '.join(changed)}), whose "
-            "physics or search may differ, so the continuation would not be the run it "
-            "claims to be; install the logged versions, or pass run.allow_other_versions=true "
-            "to continue anyway")
-    for name, what in (("genome_names", "genome entries"), ("term_names", "cost terms")):
-        before, now = tuple(getattr(old, name)), tuple(getattr(header, name))
-        if before != now:
-            shown = (f"({', '.join(before)}) where this one makes ({', '.join(now)})"
-                     if name == "term_names" else f"{len(before)}, this one makes {len(now)}")
-            raise ResumeMismatch(
-                f"resume: {path} logs {what} {shown}; continue it with the evogen-dist that "
-                f"started it (logged version: {old.versions.get('evogen-dist', 'unknown')})")
-
-
 def run_master(cfg: Config, cluster: Cluster, command: str, stop: StopRequest) -> int:
     """Run one job on the master; the other ranks must be in `serve`. Returns an exit code."""
     if stop.signal_name:  # e.g. the next job of a multirun after a stop signal
         log.warning("%s: not starting %s", stop.signal_name, cfg.run.path)
         return EXIT_INTERRUPTED
-    cluster.broadcast((_JOB, config_module.to_yaml(cfg)))
+    protocol.announce_job(cluster, cfg)
     writer = None
     try:
         error = None
@@ -372,43 +258,4 @@ def run_master(cfg: Config, cluster: Cluster, command: str, stop: StopRequest) -
     finally:
         if writer is not None:
             writer.close()
-        cluster.broadcast((_END_JOB,))
-
-
-def serve(cluster: Cluster) -> int:
-    """Other ranks: follow the master's messages until told to exit. Returns the exit code."""
-    ignore_stop_signals()
-    evaluator: Evaluator | None = None
-    while True:
-        message = cluster.broadcast()
-        kind = message[0]
-        if kind == _JOB:
-            error = None
-            try:
-                cfg = config_module.from_yaml(message[1])
-                evaluator = Evaluator(cfg, build_creature(cfg.creature,
-                                                          timestep=cfg.sim.timestep))
-            except Exception as exc:
-                error = f"set-up: {type(exc).__name__}: {exc}"
-            cluster.check_all(error)
-        elif kind == _EVALUATE:
-            _, generation, n_candidates = message
-            evaluate: Callable = evaluator.evaluate if evaluator else _not_ready
-            n_genes = evaluator.genome_map.size if evaluator else 0
-            cluster.evaluate(evaluate, None, generation, n_candidates, n_genes,
-                             len(evaluator.term_names) if evaluator else 0)
-        elif kind == _END_JOB:
-            if evaluator is not None:
-                evaluator.close()
-            evaluator = None
-        elif kind == _EXIT:
-            return int(message[1])
-
-
-def _not_ready(genomes: NDArray) -> Evaluation:
-    raise RuntimeError("no job set up on this rank")
-
-
-def shutdown(cluster: Cluster, code: int) -> None:
-    """Master: release the other ranks with the job's exit code."""
-    cluster.broadcast((_EXIT, code))
+        protocol.end_job(cluster)

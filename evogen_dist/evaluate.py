@@ -123,8 +123,9 @@ class Evaluator:
     def term_names(self) -> tuple[str, ...]:
         return TERM_NAMES
 
-    def joint_params(self, genome: NDArray) -> NDArray:
-        """(D,) genome -> (J, 4) a, omega, theta, lambda."""
+    def signal_params(self, genome: NDArray) -> NDArray:
+        """(..., D) genomes -> (..., J, 4) signal parameters a, omega, theta, lambda (Eq. 1);
+        the joint parameters of a run file add the center as a fifth column."""
         return self.genome_map.to_params(genome)
 
     def targets(self, genomes: NDArray, n_steps: int | None = None) -> NDArray:
@@ -132,11 +133,10 @@ class Evaluator:
         joint range, for n_steps physics steps (the longest episode's by default); the
         control of step k is set at t = k dt."""
         n = self.max_steps if n_steps is None else n_steps
-        times = np.arange(n) * self.model.opt.timestep
         c = self.creature
-        return signals.targets(self.joint_params(genomes), times, self.cfg.signal,
-                               center=c.center, lower=c.joint_range[:, 0],
-                               upper=c.joint_range[:, 1])
+        return signals.servo_targets(self.signal_params(genomes), n, self.model.opt.timestep,
+                                     self.cfg.signal, center=c.center,
+                                     joint_range=c.joint_range)
 
     def evaluate(self, genomes: NDArray) -> Evaluation:
         """(P, D) genomes -> Evaluation of P candidates."""
@@ -160,7 +160,7 @@ class Evaluator:
         c = self.creature
         ctrls = None
         # (n,) s, over whose multiples the turn rate is measured, when the cost weighs it
-        periods = (signals.gait_period(self.joint_params(genomes)) if self.cfg.cost.w_turn
+        periods = (signals.gait_period(self.signal_params(genomes)) if self.cfg.cost.w_turn
                    else [None] * n)
         for i, genome in enumerate(genomes):
             start = time.perf_counter()

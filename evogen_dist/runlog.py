@@ -112,7 +112,7 @@ class Best:
 
 @dataclass(frozen=True)
 class Gait:
-    """The candidate the run delivers, chosen once the run finished (evogen_dist/validate)."""
+    """The candidate the run delivers, chosen once the run finished (evogen_dist/gait_choice.py)."""
 
     generation: int
     index: int  # in that generation's population
@@ -495,7 +495,7 @@ def _write_layout(file: h5py.File, header: RunHeader) -> None:
         "generation, index, validated, tried")
 
     best = file.create_group("best")
-    best.attrs["regulator"] = header.regulator
+    best.attrs["regulator"] = str(header.regulator)
     best.create_dataset("joint_names", data=np.array(header.joint_names, dtype=_STRING))
     best.create_dataset("actuator_joints", data=np.array(header.actuator_joints, dtype=_STRING))
     for name, units in (("init_qpos", "MuJoCo qpos: m, rad, quaternion"),

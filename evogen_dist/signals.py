@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.config import REGULATORS, ConfigError, SignalConfig
+from evogen_dist.config import ConfigError, Regulator, SignalConfig
 
 _SMALL_BETA = 1e-8  # below this the first-order series is exact to double precision
 
@@ -41,7 +41,7 @@ def beta(lam: NDArray, signal: SignalConfig) -> NDArray:
         return signal.beta_max * np.arcsinh(k * lam) / np.arcsinh(k)
     if signal.regulator == "power":
         return signal.beta_max * np.sign(lam) * np.abs(lam) ** signal.power
-    raise ConfigError(f"signal.regulator: expected one of {', '.join(REGULATORS)}, "
+    raise ConfigError(f"signal.regulator: expected one of {', '.join(Regulator)}, "
                       f"got {signal.regulator!r}")
 
 
@@ -115,6 +115,16 @@ def targets(params: NDArray, t: NDArray, signal: SignalConfig, *, center: NDArra
     np.maximum(f, lower[:, None], out=f)
     np.minimum(f, upper[:, None], out=f)
     return np.ascontiguousarray(np.swapaxes(f, -1, -2))
+
+
+def servo_targets(params: NDArray, n_steps: int, timestep: float, signal: SignalConfig, *,
+                  center: NDArray, joint_range: NDArray) -> NDArray:
+    """The one path from joint parameters to servo targets, for learning, the gait choice,
+    replays and videos: (..., T, J) targets of params (..., J, 4) at t = k timestep for the
+    T = n_steps physics steps (the control of step k, s), center (J,) rad, clipped to
+    joint_range (J, 2) rad."""
+    return targets(params, np.arange(n_steps) * timestep, signal, center=center,
+                   lower=joint_range[:, 0], upper=joint_range[:, 1])
 
 
 def gait_period(params: NDArray) -> NDArray:

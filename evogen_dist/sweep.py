@@ -69,12 +69,12 @@ def expand(overrides: list[str]) -> list[list[str]]:
 
 def check_tasks(tasks: list[list[str]]) -> None:
     """Check each task's overrides as `evogen-dist` would (compose the config, convert and
-    check it: cli.validate); raise SweepError naming the first bad task and why."""
-    from evogen_dist.cli import validate
+    check it: cli.check_command_line); raise SweepError naming the first bad task and why."""
+    from evogen_dist.cli import check_command_line
 
     for index, task in enumerate(tasks):
         try:
-            validate(task)
+            check_command_line(task)
         except ValueError as exc:
             reason = " ".join(str(exc).split())
             raise SweepError(f"task {index} ({shlex.join(task)}): {reason}") from exc

@@ -170,6 +170,7 @@ def test_test_over_the_learning_episode_equals_the_log_and_mj_step(run_path, run
 
 def test_continued_signal_equals_the_logged_ctrl(run):
     from evogen_dist.analysis import body, replay, runs
+    from evogen_dist.creatures import build_creature
 
     cfg = runs.config(run)
     b = body.body_of(run, cfg)
@@ -177,8 +178,9 @@ def test_continued_signal_equals_the_logged_ctrl(run):
                                  timestep=b.timestep, signal=cfg.signal,
                                  actuator_joint=b.actuator_joint, ctrl_range=b.ctrl_range)
     np.testing.assert_array_equal(ctrl, run.best.ctrl)
-    np.testing.assert_array_equal(b.ctrl_range, np.asarray(
-        [b.model.actuator_ctrlrange[k] for k in range(b.model.nu)]))
+    # the replay clips where the learning did: the creature's joint ranges, as built
+    creature = build_creature(cfg.creature, timestep=cfg.sim.timestep)
+    np.testing.assert_array_equal(b.ctrl_range, creature.joint_range[b.actuator_joint])
 
 
 def test_body_from_the_file_matches_the_creature(run):

@@ -22,6 +22,8 @@ import pytest
 from conftest import BIN, TINY, command
 from evogen_dist.runlog import open_run
 
+pytestmark = pytest.mark.integration  # figures of runs made by real evogen-dist jobs
+
 LONG_NAME = "quadruped-per_joint-prior_mirrored-seed0-long-name"
 RUNS = {  # file stem: overrides
     LONG_NAME: [],

@@ -17,12 +17,19 @@ def test_gaits_script_learns_tests_and_tabulates(tmp_path):
     proc = subprocess.run(
         [sys.executable, str(ROOT / "bench" / "gaits.py"), "--creatures", "hexapod",
          "--sharing", "mirrored", "--seeds", "0", "--generations", "2", "--no-readme",
-         "--out", str(out)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+         "--out", str(out), "--runs-dir", str(tmp_path / "runs")],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     rows = json.loads(out.read_text())["rows"]
     assert len(rows) == 1 and rows[0]["creature"] == "hexapod" and rows[0]["seed"] == 0
-    assert set(rows[0]["checks"]) == {"no divergence", "no fall", "speed", "drift", "heading"}
-    assert rows[0]["passed"] == all(rows[0]["checks"].values())
+    # the row is the 60 s test of the run it learned, as anyone reruns it from the file
+    test = subprocess.run([str(Path(sys.executable).parent / "evogen-analyze"), "test",
+                           str(tmp_path / "runs" / "hexapod-mirrored-seed0.h5"), "--json",
+                           "--no-progress"], capture_output=True, text=True, timeout=300)
+    report = json.loads(test.stdout)
+    assert test.returncode == (0 if report["passed"] else 1)
+    for key in ("speed_bl_s", "drift_ratio", "max_abs_yaw_deg", "fell", "passed", "checks"):
+        assert rows[0][key] == report[key], key
     assert "| hexapod | mirrored | " in proc.stdout
 
     # --update keeps that row; a run that cannot start becomes a failing row with its error,

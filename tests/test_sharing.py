@@ -198,8 +198,12 @@ def test_prior_without_legs_is_the_plain_genome():
 def test_prior_is_for_per_joint_only():
     with pytest.raises(ConfigError, match="sharing.prior: expected none with sharing.mode="):
         check(Config(sharing=SharingConfig(mode="mirrored", prior="mirrored")))
-    with pytest.raises(ConfigError, match="sharing.prior: expected one of"):
-        check(Config(sharing=SharingConfig(prior="symmetric")))
+    from omegaconf.errors import ValidationError
+
+    from evogen_dist.config import to_typed
+
+    with pytest.raises(ValidationError, match=r"'symmetric', expected one of \[none, mirrored\]"):
+        to_typed({"sharing": {"prior": "symmetric"}})  # the schema's Enum refuses it
 
 
 def test_deviations_start_with_the_smaller_step():

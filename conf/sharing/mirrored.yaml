@@ -2,9 +2,3 @@
 # (phase: fixed with phase_offsets: {leg: rad} for the paper's fixed shift). Mirrored joint
 # axes (left vs right) flip the copied signal.
 mode: mirrored
-free: [a, omega, theta, lambda]
-fixed: {}
-shared_omega: true
-reference_leg: null
-phase: learned
-phase_offsets: {}

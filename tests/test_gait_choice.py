@@ -10,9 +10,8 @@ from conftest import compose_config
 from evogen_dist import signals
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluator, build_simulator
-from evogen_dist.rollout import Episode
 from evogen_dist.runlog import Gait
-from evogen_dist.validate import choose_gait, ranked, stable
+from evogen_dist.gait_choice import choose_gait, ranked
 
 
 def test_ranked_orders_by_cost_skips_the_diverged_and_keeps_ties_in_log_order():
@@ -21,23 +20,6 @@ def test_ranked_orders_by_cost_skips_the_diverged_and_keeps_ties_in_log_order():
     assert ranked(costs, diverged, 3) == [(0, 1), (1, 0), (0, 0)]
     assert ranked(costs, diverged, 10) == [(0, 1), (1, 0), (0, 0), (1, 2), (0, 2)]
     assert ranked(costs, np.ones_like(diverged), 3) == []
-
-
-def episode(**changes):
-    base = dict(distance=10.0, drift=2.0, heading=0.0, max_yaw=math.radians(30.0), turn_rate=0.0,
-                max_height=0.3, fell=False, fall_time=60.0, diverged=False, work=1.0,
-                simulated=60.0)
-    return Episode(**{**base, **changes})
-
-
-def test_stable_needs_no_fall_progress_little_drift_and_a_kept_heading():
-    v = compose_config().validation
-    assert (v.max_drift_ratio, v.max_yaw_deg) == (0.25, 45.0)
-    assert stable(episode(), v)
-    assert stable(episode(drift=-2.5), v)  # at the limit, either side
-    for bad in (dict(fell=True), dict(diverged=True), dict(distance=-1.0), dict(distance=0.0),
-                dict(drift=2.6), dict(max_yaw=math.radians(46.0))):
-        assert not stable(episode(**bad), v), bad
 
 
 def evaluator(*overrides):
@@ -54,14 +36,14 @@ def logged_run(ev, seed=4, shape=(2, 4)):
 
 
 def replays_stable(ev, genome, v, starts=None):
-    """The rule, computed apart from validate.py: no fall, forward, drift and yaw in limits,
+    """The rule, computed apart from gait_choice.py: no fall, forward, drift and yaw in limits,
     for seconds from every one of starts (the perturbed starts by default)."""
     c = ev.creature
     sim = build_simulator(ev.cfg, ev.model, root_qposadr=c.root_qposadr,
                           standing_height=c.standing_height, early_stop=False, work=False)
     dt = ev.model.opt.timestep
     times = np.arange(round(v.seconds / dt)) * dt
-    ctrl = signals.targets(ev.joint_params(genome), times, ev.cfg.signal, center=c.center,
+    ctrl = signals.targets(ev.signal_params(genome), times, ev.cfg.signal, center=c.center,
                            lower=c.joint_range[:, 0], upper=c.joint_range[:, 1])
     np.testing.assert_array_equal(ev.targets(genome, len(times)), ctrl)  # beyond 4 s too
     for start in ev.perturbed_starts if starts is None else starts:

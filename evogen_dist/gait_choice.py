@@ -6,21 +6,19 @@ A 4 s learning episode cannot tell a straight gait from one that turns slowly or
 lowest-cost candidates of the whole run are replayed, in order of cost, for
 `validation.seconds` from every perturbed start of the learning episodes (the nominal start is
 the one the 60 s test replays, so it is left out); the first that never falls, drifts at most
-`max_drift_ratio` of its distance sideways and turns at most `max_yaw_deg` from every start is
-the gait. If none does, the gait is the lowest-cost candidate, marked not validated. A pure
-function of the logged costs and genomes and the config.
+`max_drift_ratio` of its distance sideways and turns at most `max_yaw_deg` from every start
+(judge.py, the 60 s test's own judgement, speed aside) is the gait. If none does, the gait
+is the lowest-cost candidate, marked not validated. A pure function of the logged costs and
+genomes and the config.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.config import ValidationConfig
 from evogen_dist.evaluate import Evaluator, build_simulator
-from evogen_dist.rollout import Episode
+from evogen_dist.judge import Limits, judge
 from evogen_dist.runlog import Gait
 
 
@@ -30,13 +28,6 @@ def ranked(costs: NDArray, diverged: NDArray, k: int) -> list[tuple[int, int]]:
     order = np.argsort(np.where(diverged, np.inf, costs), axis=None, kind="stable")
     n_ok = int((~np.asarray(diverged, bool)).sum())
     return [divmod(int(flat), costs.shape[1]) for flat in order[:min(k, n_ok)]]
-
-
-def stable(episode: Episode, v: ValidationConfig) -> bool:
-    """Whether a validation episode never fell, moved forward, and kept its heading."""
-    return (not episode.fell and not episode.diverged and episode.distance > 0
-            and abs(episode.drift) <= v.max_drift_ratio * episode.distance
-            and math.degrees(episode.max_yaw) <= v.max_yaw_deg)
 
 
 def validation_starts(evaluator: Evaluator) -> list[NDArray]:
@@ -62,8 +53,10 @@ def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
     n_steps = max(1, round(v.seconds / evaluator.model.opt.timestep))
     starts = validation_starts(evaluator)
     states = np.empty((n_steps, sim.nstate))
+    limits = Limits.of(v, min_speed_bl=0.0)  # forward at any speed: the cost order ranks speed
     for tried, (g, i) in enumerate(candidates, start=1):
         ctrl = evaluator.targets(genomes[g, i], n_steps)
-        if all(stable(sim.run(start, ctrl, states=states), v) for start in starts):
+        if all(judge(sim.run(start, ctrl, states=states), body_length=creature.body_length,
+                     mass=creature.mass, limits=limits).passed for start in starts):
             return Gait(g, i, validated=True, tried=tried)
     return Gait(*candidates[0], validated=False, tried=len(candidates))

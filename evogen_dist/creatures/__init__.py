@@ -1,0 +1,55 @@
+"""The simulated bodies: the paper's quadruped, hexapod and biped with a ball, and user MJCF files.
+
+`build_creature` turns a CreatureConfig into a `Creature`: the MJCF text of the complete model
+(floor, lights, camera "track", one PD position servo per actuated hinge) plus what the
+controller and the cost need to know about it (joints, legs, standing pose, size, mass).
+
+Conventions of the built-in creatures (metres, radians, +x forward, +z up, +y left):
+- A joint's zero is the straight leg: pointing down (quadruped, biped) or sideways (hexapod).
+  The standing pose `center` bends the legs away from zero.
+- A right leg's hinge axes are the mirror images of the left leg's, as rotation axes
+  ((x, y, z) -> (-x, y, -z)), so one signal applied to both moves them as mirror images.
+  A positive hip pitch (quadruped, biped) or hip yaw (hexapod) swings the foot backward.
+
+Every actuated hinge gets the same servo (paper Sec. 2.2): with tau_ref = m g h (total mass,
+|gravity|, standing root height), kp = kp_scale tau_ref, damping from `dampratio`, torque
+limited to +-torque_scale tau_ref, target limited to the joint range, and a rotor inertia
+(joint armature) of at least armature_scale m h^2.
+
+User MJCF files (creature=mjcf) keep their bodies, geoms, options and collision filtering;
+their actuators, sensors and keyframes are replaced. The standing pose is keyframe "home" or
+qpos0, hinges clipped into their ranges, lowered or raised until the lowest geom touches the
+floor (a pure function of the file: nothing is simulated).
+
+The numbers in a `Creature` are read from the model compiled from `Creature.xml` itself (MJCF
+text keeps 6 digits), so `Creature.model()` is exactly the model they describe; its keyframe
+"home" holds init_qpos and the center targets.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from evogen_dist.config import ConfigError, CreatureConfig
+from evogen_dist.creatures.assembly import creature_geoms, finish, world_aabb
+from evogen_dist.creatures.builtin import biped_ball, hexapod, quadruped
+from evogen_dist.creatures.mjcf import load_mjcf
+from evogen_dist.creatures.records import TRACK_CAMERA, Creature, Draft, Leg, mujoco_message
+
+__all__ = ["TRACK_CAMERA", "Creature", "Leg", "build_creature", "creature_geoms",
+           "mujoco_message", "world_aabb"]
+
+
+def build_creature(cfg: CreatureConfig, *, timestep: float) -> Creature:
+    """The creature `cfg.name` with the servo gains of `cfg`, simulated with `timestep` (s)."""
+    builders: dict[str, Callable[[CreatureConfig], Draft]] = {
+        "quadruped": quadruped,
+        "hexapod": hexapod,
+        "biped_ball": biped_ball,
+        "mjcf": load_mjcf,
+    }
+    if cfg.name not in builders:
+        raise ConfigError(f"creature.name: expected one of {', '.join(builders)}, "
+                          f"got {cfg.name!r}")
+    draft = builders[cfg.name](cfg)
+    return finish(draft, cfg, timestep)

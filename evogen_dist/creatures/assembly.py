@@ -1,0 +1,228 @@
+"""Assembly, common to every creature: floor, servos, standing pose, scenery; then the
+description read back from the compiled model."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from evogen_dist.config import ConfigError, CreatureConfig
+from evogen_dist.creatures.records import (FLOOR, FREE, FRICTION, PLANE, TRACK_CAMERA, Creature,
+                                           Draft, Leg, compile_spec)
+
+
+def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
+    """Floor, servos, standing keyframe, camera and lights; then describe the saved model."""
+    spec = draft.spec
+    spec.option.timestep = timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    if not any(g.type == PLANE for g in spec.worldbody.geoms):
+        _add_floor(spec)
+    if not cfg.self_collision:
+        bodies = [draft.root, *draft.root.find_all("body")]
+        for i, body in enumerate(bodies):
+            for other in bodies[i + 1:]:
+                spec.add_exclude(bodyname1=body.name, bodyname2=other.name)
+
+    bare = compile_spec(spec, draft.label)
+    qpos = _standing_qpos(bare, draft)
+    root = bare.body(draft.root.name).id
+    root_adr = int(bare.jnt_qposadr[free_joint(bare, root)])
+    mass = float(bare.body_subtreemass[root])
+    tau_ref = mass * float(np.linalg.norm(bare.opt.gravity)) * float(qpos[root_adr + 2])
+
+    armature = cfg.armature_scale * mass * float(qpos[root_adr + 2]) ** 2
+    for joint in draft.joints:
+        _add_servo(spec, joint, joint_range_of(bare, bare.joint(joint).id), cfg, tau_ref)
+        spec.joint(joint).armature = max(spec.joint(joint).armature, armature)
+    center = [float(qpos[bare.joint(j).qposadr[0]]) for j in draft.joints]
+    spec.add_key(name="home", qpos=qpos.tolist(), ctrl=center)
+    # qpos0 puts the root where it stands, so the tracking camera's offset is the intended one.
+    draft.root.pos = qpos[root_adr:root_adr + 3].tolist()
+    draft.root.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
+    draft.root.quat = qpos[root_adr + 3:root_adr + 7].tolist()
+    _add_scenery(spec, draft.root, bare, qpos)
+    compile_spec(spec, draft.label)
+    return _describe(spec.to_xml(), draft, tau_ref)
+
+
+def free_joint(model: mujoco.MjModel, body: int) -> int:
+    """Id of the free joint of `body`."""
+    return int(np.flatnonzero((model.jnt_bodyid == body) & (model.jnt_type == FREE))[0])
+
+
+def joint_range_of(model: mujoco.MjModel, joint: int) -> tuple[float, float]:
+    """A hinge's range in rad; [-pi, pi] when unlimited."""
+    if model.jnt_limited[joint]:
+        return float(model.jnt_range[joint, 0]), float(model.jnt_range[joint, 1])
+    return -math.pi, math.pi
+
+
+def creature_geoms(model: mujoco.MjModel, root: int) -> NDArray[np.int_]:
+    """Ids of the geoms on the bodies of root's subtree."""
+    return np.flatnonzero(model.body_rootid[model.geom_bodyid] == root)
+
+
+def _standing_qpos(model: mujoco.MjModel, draft: Draft) -> NDArray[np.float64]:
+    """(nq,) `home` (or qpos0) with the draft's standing angles, hinges clipped into their
+    ranges, and the root shifted vertically so that the lowest geom touches the floor."""
+    qpos = model.qpos0.copy() if draft.home is None else draft.home.copy()
+    for joint in draft.joints:
+        jid = model.joint(joint).id
+        adr = model.jnt_qposadr[jid]
+        qpos[adr] = np.clip(draft.pose.get(joint, qpos[adr]), *joint_range_of(model, jid))
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    root = model.body(draft.root.name).id
+    floors = [g for g in range(model.ngeom)
+              if model.geom_bodyid[g] == 0 and model.geom_type[g] == PLANE]
+    gaps = {int(g): min(mujoco.mj_geomDistance(model, data, int(g), f, 1e3, None)
+                        for f in floors)
+            for g in creature_geoms(model, root)
+            if any(model.geom_contype[g] & model.geom_conaffinity[f]
+                   or model.geom_contype[f] & model.geom_conaffinity[g] for f in floors)}
+    if not gaps:
+        raise ConfigError(f"{draft.label}: no geom collides with the floor, expected feet "
+                          "that can stand on it")
+    lowest = min(gaps.values())
+    for foot in draft.feet:
+        if gaps[model.geom(foot).id] > lowest + 1e-6:
+            body = model.geom(min(gaps, key=gaps.__getitem__)).name
+            raise ConfigError(f"creature.shin_length: the {draft.name}'s {body} touches the "
+                              f"floor before its {foot}, expected longer legs (shin_length, "
+                              "thigh_length) or a lower torso_height")
+    qpos[model.jnt_qposadr[free_joint(model, root)] + 2] -= lowest
+    return qpos
+
+
+def _add_servo(spec: mujoco.MjSpec, joint: str, joint_range: tuple[float, float],
+               cfg: CreatureConfig, tau_ref: float) -> None:
+    """The shared PD position servo on `joint`, named after it."""
+    servo = spec.add_actuator(name=joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    servo.set_to_position(kp=cfg.kp_scale * tau_ref, dampratio=cfg.dampratio)
+    servo.gear = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    servo.ctrlrange = list(joint_range)
+    servo.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    servo.forcerange = [-cfg.torque_scale * tau_ref, cfg.torque_scale * tau_ref]
+    servo.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+
+
+def _add_floor(spec: mujoco.MjSpec) -> None:
+    """An infinite checkered plane at z = 0 that collides with every geom that collides with
+    anything. Its fields are set in full: a loaded file's default class must not leak in."""
+    spec.add_texture(name=FLOOR, type=mujoco.mjtTexture.mjTEXTURE_2D,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.32, 0.36, 0.40],
+                     rgb2=[0.24, 0.27, 0.30], mark=mujoco.mjtMark.mjMARK_EDGE,
+                     markrgb=[0.45, 0.50, 0.55], width=512, height=512)
+    material = spec.add_material(name=FLOOR, texrepeat=[2, 2], texuniform=True,
+                                 reflectance=0.08)
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = FLOOR
+    every_bit = 2**31 - 1
+    spec.worldbody.add_geom(name=FLOOR, type=PLANE, size=[0, 0, 0.05], material=FLOOR,
+                            rgba=[0.5, 0.5, 0.5, 1.0],  # MuJoCo's "take the material's"
+                            contype=every_bit, conaffinity=every_bit, condim=3,
+                            friction=FRICTION, margin=0.0, gap=0.0, priority=0, group=0,
+                            solref=[0.02, 1.0], solimp=[0.9, 0.95, 0.001, 0.5, 2.0])
+
+
+def _add_scenery(spec: mujoco.MjSpec, root: mujoco.MjsBody, model: mujoco.MjModel,
+                 qpos: NDArray[np.float64]) -> None:
+    """A sky, a light and the side-front camera "track" following the creature, unless the
+    model has its own."""
+    if not any(t.type == mujoco.mjtTexture.mjTEXTURE_SKYBOX for t in spec.textures):
+        spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+                         builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, rgb1=[0.55, 0.70, 0.88],
+                         rgb2=[0.10, 0.14, 0.22], width=128, height=768)
+    spec.visual.global_.offwidth = max(spec.visual.global_.offwidth, 1280)
+    spec.visual.global_.offheight = max(spec.visual.global_.offheight, 720)
+    if not spec.lights:
+        spec.worldbody.add_light(name="sun", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+                                 pos=[0.0, 0.0, 5.0], dir=[0.2, 0.3, -1.0],
+                                 diffuse=[0.45, 0.45, 0.45], castshadow=False)
+        root.add_light(name="spot", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
+                       type=mujoco.mjtLightType.mjLIGHT_SPOT, pos=[0.6, 0.8, 4.0],
+                       dir=[-0.15, -0.2, -1.0], cutoff=35.0, exponent=2.0,
+                       diffuse=[0.9, 0.9, 0.9], castshadow=True)
+    if any(c.name == TRACK_CAMERA for c in spec.cameras):
+        return
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    rid = model.body(root.name).id
+    low, high = world_aabb(model, data, creature_geoms(model, rid))
+    target = (low + high) / 2
+    view = np.array([-0.55, 1.0, -0.38])  # from the front right, slightly above
+    view /= np.linalg.norm(view)
+    eye = target - (0.8 + 1.5 * float(np.max(high - low))) * view
+    right = np.cross(view, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    world_from_camera = np.column_stack([right, np.cross(right, view), -view])
+    body_rot = data.xmat[rid].reshape(3, 3)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, (body_rot.T @ world_from_camera).ravel())
+    root.add_camera(name=TRACK_CAMERA, mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
+                    pos=(body_rot.T @ (eye - data.xpos[rid])).tolist(), quat=quat.tolist(),
+                    fovy=45.0)
+
+
+def world_aabb(model: mujoco.MjModel, data: mujoco.MjData,
+                geoms: NDArray[np.int_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(3,) lower and upper corners of the world box around `geoms`, m (after mj_forward)."""
+    rot = data.geom_xmat[geoms].reshape(-1, 3, 3)
+    center = data.geom_xpos[geoms] + np.einsum("gij,gj->gi", rot, model.geom_aabb[geoms, :3])
+    half = np.einsum("gij,gj->gi", np.abs(rot), model.geom_aabb[geoms, 3:])
+    return (center - half).min(axis=0), (center + half).max(axis=0)
+
+
+def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
+    """Read the Creature's numbers from the model compiled from `xml`, at keyframe "home"."""
+    model = mujoco.MjModel.from_xml_string(xml, draft.assets)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_forward(model, data)
+    root = model.body(draft.root.name).id
+    root_joint = free_joint(model, root)
+    joints = np.array([model.joint(j).id for j in draft.joints])
+    low, high = world_aabb(model, data, creature_geoms(model, root))
+    body_length = float(high[0] - low[0])
+
+    index = {name: i for i, name in enumerate(draft.joints)}
+    root_rot = data.xmat[root].reshape(3, 3)
+    legs, leg_of_joint = [], np.full(len(joints), -1)
+    for leg_id, (leg, names) in enumerate(draft.legs):
+        hip = root_rot.T @ (data.xanchor[model.joint(names[0]).id] - data.xpos[root])
+        side = 0 if abs(hip[1]) <= 1e-3 * body_length else int(np.sign(hip[1]))
+        legs.append(Leg(leg, tuple(index[n] for n in names), side))
+        leg_of_joint[[index[n] for n in names]] = leg_id
+
+    def frozen(array: NDArray) -> NDArray:
+        array = np.array(array)
+        array.setflags(write=False)
+        return array
+
+    init_qpos = frozen(data.qpos)
+    return Creature(
+        name=draft.name,
+        xml=xml,
+        assets=dict(draft.assets),
+        joint_names=tuple(draft.joints),
+        legs=tuple(legs),
+        joint_axes=frozen(data.xaxis[joints]),
+        center=frozen(init_qpos[model.jnt_qposadr[joints]]),
+        joint_range=frozen([joint_range_of(model, j) for j in joints]),
+        init_qpos=init_qpos,
+        init_qvel=frozen(np.zeros(model.nv)),
+        root_qposadr=int(model.jnt_qposadr[root_joint]),
+        root_qveladr=int(model.jnt_dofadr[root_joint]),
+        standing_height=float(init_qpos[model.jnt_qposadr[root_joint] + 2]),
+        body_length=body_length,
+        mass=float(model.body_subtreemass[root]),
+        tau_ref=tau_ref,
+        joint_qposadr=frozen(model.jnt_qposadr[joints]),
+        joint_dofadr=frozen(model.jnt_dofadr[joints]),
+        leg_of_joint=frozen(leg_of_joint),
+    )

@@ -1,0 +1,137 @@
+"""User MJCF files (creature=mjcf): parse, gather assets, strip actuators, sensors and
+keyframes, and find the legs."""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+
+from evogen_dist.config import ConfigError, CreatureConfig
+from evogen_dist.creatures.records import FREE, HINGE, Draft, compile_spec, mujoco_message
+
+
+def load_mjcf(cfg: CreatureConfig) -> Draft:
+    """Parse creature.path, gather its files, and strip actuators, sensors and keyframes."""
+    label = f"creature.path: {cfg.path}"
+    path = os.path.abspath(cfg.path or "")
+    if not os.path.isfile(path):
+        raise ConfigError(f"creature.path: no such MJCF file {cfg.path!r}")
+    try:
+        spec = mujoco.MjSpec.from_file(path)
+    except ValueError as err:
+        raise ConfigError(f"{label} cannot be parsed as MJCF: {mujoco_message(err)}") from None
+    assets = _gather_assets(spec, label)
+    free = [b for b in spec.worldbody.bodies if any(j.type == FREE for j in b.joints)]
+    if not free:
+        raise ConfigError(f"{label} has no free-floating root (a body under <worldbody> with a "
+                          "free joint), expected one")
+    walkers = [b for b in free if any(j.type == HINGE for j in b.find_all("joint"))]
+    if not walkers:
+        raise ConfigError(f"{label} has no hinge joints under its free root body, expected "
+                          "at least one")
+    root = walkers[0]
+    _name_anonymous(root)
+    hinges = [j.name for j in root.find_all("joint") if j.type == HINGE]
+    original = compile_spec(spec, label)  # for keyframe "home" and the model order of the joints
+    hinges.sort(key=lambda name: original.joint(name).id)
+    home = original.key("home").qpos.copy() if any(k.name == "home" for k in spec.keys) else None
+    for element in [*spec.actuators, *spec.sensors, *spec.keys]:
+        spec.delete(element)
+    legs = _legs_from_config(cfg, hinges) if cfg.legs else _legs_from_tree(root)
+    name = os.path.splitext(os.path.basename(path))[0]
+    return Draft(name, spec, root, hinges, legs, {}, home, [], assets, label)
+
+
+def _gather_assets(spec: mujoco.MjSpec, label: str) -> dict[str, bytes]:
+    """Read every file the spec refers to into {plain name: bytes} and point the spec at the
+    plain names, so that the saved MJCF compiles anywhere with these assets."""
+    assets: dict[str, bytes] = {}
+    dirs = {"mesh": spec.meshdir, "texture": spec.texturedir}
+    elements = [("mesh", e) for e in spec.meshes] + [("texture", e) for e in spec.textures]
+    elements += [("mesh", e) for e in [*spec.hfields, *spec.skins]]
+    for kind, element in elements:
+        if not element.file:
+            continue
+        file = os.path.join(spec.modelfiledir, dirs[kind], element.file)
+        try:
+            with open(file, "rb") as handle:
+                content = handle.read()
+        except OSError:
+            raise ConfigError(f"{label} refers to a missing file {file}") from None
+        name = os.path.basename(element.file)
+        stem, ext = os.path.splitext(name)
+        serial = 1
+        while name in assets and assets[name] != content:
+            name, serial = f"{stem}_{serial}{ext}", serial + 1
+        assets[name] = content
+        element.file = name
+    spec.meshdir = ""
+    spec.texturedir = ""
+    spec.assets = assets
+    return assets
+
+
+def _name_anonymous(root: mujoco.MjsBody) -> None:
+    """Name the unnamed bodies and joints of the creature: actuators and excludes need names."""
+    root.name = root.name or "root"
+    for i, body in enumerate(root.find_all("body")):
+        body.name = body.name or f"body{i}"
+    for i, joint in enumerate(root.find_all("joint")):
+        joint.name = joint.name or f"joint{i}"
+
+
+def _hinges(body: mujoco.MjsBody) -> list[str]:
+    """Names of the hinges of `body` and its whole subtree, in tree order."""
+    return [j.name for j in body.find_all("joint") if j.type == HINGE]
+
+
+def _legs_from_tree(root: mujoco.MjsBody) -> list[tuple[str, list[str]]]:
+    """The legs: every unbranched chain of bodies that holds hinges and hangs from the root or
+    from a branching body (one with two or more such subtrees), named after its first body.
+
+    A branching body's own hinges (a spine segment carrying a pair of legs and the next
+    segment, say) belong to no leg; a leg with two jointed toes would split the same way.
+    """
+    legs = []
+    for child in root.bodies:
+        if not _hinges(child):
+            continue
+        if _is_chain(child):
+            legs.append((child.name, _hinges(child)))
+        else:
+            legs += _legs_from_tree(_first_branch(child))
+    return legs
+
+
+def _jointed_children(body: mujoco.MjsBody) -> list[mujoco.MjsBody]:
+    return [child for child in body.bodies if _hinges(child)]
+
+
+def _first_branch(body: mujoco.MjsBody) -> mujoco.MjsBody:
+    """The first body at or below `body` with two or more jointed subtrees."""
+    while len(children := _jointed_children(body)) == 1:
+        body = children[0]
+    return body
+
+
+def _is_chain(body: mujoco.MjsBody) -> bool:
+    return len(_jointed_children(_first_branch(body))) == 0
+
+
+def _legs_from_config(cfg: CreatureConfig, hinges: list[str]) -> list[tuple[str, list[str]]]:
+    """creature.legs: leg name -> its hinge joints hip to foot."""
+    legs, seen = [], set()
+    for leg, joints in (cfg.legs or {}).items():
+        if not joints:
+            raise ConfigError(f"creature.legs.{leg}: expected a list of hinge joints, got none")
+        for joint in joints:
+            if joint not in hinges:
+                raise ConfigError(f"creature.legs.{leg}: unknown hinge joint {joint!r} in "
+                                  f"{cfg.path}, expected one of {', '.join(hinges)}")
+            if joint in seen:
+                raise ConfigError(f"creature.legs.{leg}: joint {joint!r} is already in "
+                                  "another leg")
+            seen.add(joint)
+        legs.append((leg, list(joints)))
+    return legs

@@ -1,0 +1,73 @@
+"""The paper's test, judged once: whether a long replay of a gait holds (Sec. 3, "test for
+about a minute"), for the run's gait choice (gait_choice.py) and `evogen-analyze test` alike.
+
+A replay passes when it stays finite, never falls (unless allowed), moves forward at least
+`min_speed_bl` body lengths per second, drifts sideways at most `max_drift_ratio` of its
+forward distance and turns at most `max_yaw_deg` from its start heading. The limits' defaults
+live in config.ValidationConfig; the gait choice sets min_speed_bl to 0 (speed plays no part
+in it beyond the cost order).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from evogen_dist.config import ValidationConfig
+from evogen_dist.cost import GRAVITY
+from evogen_dist.rollout import Episode
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What passes; speeds in body lengths per second, angles in degrees."""
+
+    min_speed_bl: float
+    max_drift_ratio: float  # |sideways drift| / forward distance
+    max_yaw_deg: float  # largest |heading change| during the replay
+    allow_fall: bool = False
+    max_cot: float | None = None  # cost of transport W / (m g d), -
+
+    @staticmethod
+    def of(validation: ValidationConfig, **changes: float | bool | None) -> "Limits":
+        """The run's limits (its validation config), with `changes` applied."""
+        limits = {"min_speed_bl": validation.min_speed_bl,
+                  "max_drift_ratio": validation.max_drift_ratio,
+                  "max_yaw_deg": validation.max_yaw_deg}
+        return Limits(**{**limits, **{k: v for k, v in changes.items() if v is not None}})
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """A replay's numbers as the test reads them, and its verdicts."""
+
+    speed_m_s: float  # forward distance / time until the end (the fall, if it fell)
+    speed_bl_s: float  # the same in body lengths per second
+    drift_ratio: float | None  # |drift| / distance; None when distance <= 0
+    max_abs_yaw_deg: float | None  # largest |heading change|; None if it diverged
+    cost_of_transport: float | None  # W / (m g d); None when distance <= 0
+    checks: dict[str, bool]  # check name -> passed, in the order they are reported
+
+    @property
+    def passed(self) -> bool:
+        return all(self.checks.values())
+
+
+def judge(episode: Episode, *, body_length: float, mass: float, limits: Limits) -> Judgement:
+    """Judge a replay: `episode` summarises it, body_length (m) and mass (kg) of the creature."""
+    ended = episode.fall_time  # the end: the fall, the divergence, or the planned length
+    speed = episode.distance / ended if ended > 0 else 0.0
+    forward = episode.distance > 0
+    drift_ratio = abs(episode.drift) / episode.distance if forward else None
+    max_yaw = None if episode.diverged else math.degrees(episode.max_yaw)
+    cot = episode.work / (mass * GRAVITY * episode.distance) if forward else None
+    checks = {
+        "no divergence": not episode.diverged,
+        "no fall": limits.allow_fall or not episode.fell,
+        "speed": speed / body_length >= limits.min_speed_bl,
+        "drift": drift_ratio is not None and drift_ratio <= limits.max_drift_ratio,
+        "heading": max_yaw is not None and max_yaw <= limits.max_yaw_deg,
+    }
+    if limits.max_cot is not None:
+        checks["cost of transport"] = cot is not None and cot <= limits.max_cot
+    return Judgement(speed, speed / body_length, drift_ratio, max_yaw, cot, checks)

@@ -1,0 +1,80 @@
+"""The MPI message protocol between rank 0 and the other ranks, over cluster.Cluster (the
+only module that imports mpi4py). Each message is a broadcast from rank 0:
+
+    rank 0                          message                  the other ranks (`serve`)
+    announce_job(cluster, cfg)      ("job", config YAML)     build the same Evaluator; then
+                                                             every rank reports its set-up
+                                                             error, if any (check_all)
+    request_evaluation(cluster, g, P)  ("evaluate", g, P)    evaluate their share of the P
+                                                             genomes of generation g
+    end_job(cluster)                ("end_job",)             drop the Evaluator
+    shutdown(cluster, code)         ("exit", code)           return code
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from numpy.typing import NDArray
+
+from evogen_dist import config as config_module
+from evogen_dist.cluster import Cluster
+from evogen_dist.config import Config
+from evogen_dist.creatures import build_creature
+from evogen_dist.evaluate import Evaluation, Evaluator
+from evogen_dist.stopping import ignore_stop_signals
+
+_JOB, _EVALUATE, _END_JOB, _EXIT = "job", "evaluate", "end_job", "exit"
+
+
+def announce_job(cluster: Cluster, cfg: Config) -> None:
+    """Rank 0: every other rank sets up `cfg`'s Evaluator (then call cluster.check_all)."""
+    cluster.broadcast((_JOB, config_module.to_yaml(cfg)))
+
+
+def request_evaluation(cluster: Cluster, generation: int, n_candidates: int) -> None:
+    """Rank 0: every other rank takes part in the next cluster.evaluate."""
+    cluster.broadcast((_EVALUATE, generation, n_candidates))
+
+
+def end_job(cluster: Cluster) -> None:
+    cluster.broadcast((_END_JOB,))
+
+
+def serve(cluster: Cluster) -> int:
+    """Other ranks: follow the master's messages until told to exit. Returns the exit code."""
+    ignore_stop_signals()
+    evaluator: Evaluator | None = None
+    while True:
+        message = cluster.broadcast()
+        kind = message[0]
+        if kind == _JOB:
+            error = None
+            try:
+                cfg = config_module.from_yaml(message[1])
+                evaluator = Evaluator(cfg, build_creature(cfg.creature,
+                                                          timestep=cfg.sim.timestep))
+            except Exception as exc:
+                error = f"set-up: {type(exc).__name__}: {exc}"
+            cluster.check_all(error)
+        elif kind == _EVALUATE:
+            _, generation, n_candidates = message
+            evaluate: Callable = evaluator.evaluate if evaluator else _not_ready
+            n_genes = evaluator.genome_map.size if evaluator else 0
+            cluster.evaluate(evaluate, None, generation, n_candidates, n_genes,
+                             len(evaluator.term_names) if evaluator else 0)
+        elif kind == _END_JOB:
+            if evaluator is not None:
+                evaluator.close()
+            evaluator = None
+        elif kind == _EXIT:
+            return int(message[1])
+
+
+def _not_ready(genomes: NDArray) -> Evaluation:
+    raise RuntimeError("no job set up on this rank")
+
+
+def shutdown(cluster: Cluster, code: int) -> None:
+    """Master: release the other ranks with the job's exit code."""
+    cluster.broadcast((_EXIT, code))

@@ -1,0 +1,77 @@
+"""The 60 s test's judgement (judge.py), shared by the gait choice and `evogen-analyze test`."""
+
+import math
+
+import pytest
+
+from conftest import compose_config
+from evogen_dist.judge import Limits, judge
+from evogen_dist.rollout import Episode
+
+BODY_LENGTH, MASS = 0.5, 2.0  # m, kg
+
+
+def episode(**changes):
+    """60 s, 40 m forward (1.33 body lengths/s), 8 m sideways (ratio 0.2), 30 deg yaw."""
+    base = dict(distance=40.0, drift=8.0, heading=0.0, max_yaw=math.radians(30.0),
+                turn_rate=0.0, max_height=0.3, fell=False, fall_time=60.0, diverged=False,
+                work=392.0, simulated=60.0)
+    return Episode(**{**base, **changes})
+
+
+def verdict(limits=None, **changes):
+    limits = limits or Limits.of(compose_config().validation)
+    return judge(episode(**changes), body_length=BODY_LENGTH, mass=MASS, limits=limits)
+
+
+def test_the_limits_come_from_the_validation_config():
+    assert Limits.of(compose_config().validation) == Limits(
+        min_speed_bl=1.0, max_drift_ratio=0.25, max_yaw_deg=45.0)
+    lax = Limits.of(compose_config("validation.max_yaw_deg=90").validation, min_speed_bl=0.5,
+                    max_drift_ratio=None)
+    assert (lax.min_speed_bl, lax.max_drift_ratio, lax.max_yaw_deg) == (0.5, 0.25, 90.0)
+
+
+def test_the_numbers_it_reads():
+    j = verdict()
+    assert j.passed and list(j.checks) == ["no divergence", "no fall", "speed", "drift",
+                                           "heading"]
+    assert j.speed_m_s == pytest.approx(40 / 60) and j.speed_bl_s == pytest.approx(80 / 60)
+    assert j.drift_ratio == pytest.approx(0.2) and j.max_abs_yaw_deg == pytest.approx(30.0)
+    assert j.cost_of_transport == pytest.approx(392.0 / (MASS * 9.81 * 40.0), rel=1e-3)
+    fell = verdict(fell=True, fall_time=20.0)  # speed until the fall
+    assert fell.speed_m_s == pytest.approx(2.0) and fell.checks["no fall"] is False
+
+
+@pytest.mark.parametrize("changes, failing", [
+    (dict(diverged=True), {"no divergence", "heading"}),
+    (dict(fell=True), {"no fall"}),
+    (dict(distance=29.0, drift=1.0), {"speed"}),  # 0.97 body lengths/s
+    (dict(drift=-10.5), {"drift"}),  # either side
+    (dict(distance=-1.0), {"speed", "drift"}),
+    (dict(distance=0.0), {"speed", "drift"}),
+    (dict(max_yaw=math.radians(46.0)), {"heading"}),
+])
+def test_each_check_fails_alone(changes, failing):
+    j = verdict(**changes)
+    assert {name for name, ok in j.checks.items() if not ok} == failing
+
+
+def test_at_the_limits_it_passes():
+    assert verdict(drift=-10.0, distance=40.0).checks["drift"]  # 0.25 exactly
+    assert verdict(max_yaw=math.radians(45.0)).checks["heading"]
+    assert verdict(distance=30.0).checks["speed"]  # 1 body length/s exactly
+
+
+def test_the_gait_choice_ignores_speed_but_not_going_backwards():
+    any_speed = Limits.of(compose_config().validation, min_speed_bl=0.0)
+    assert verdict(any_speed, distance=0.5, drift=0.1).passed
+    assert not verdict(any_speed, distance=-0.5, drift=0.0).passed
+
+
+def test_falls_allowed_and_cost_of_transport():
+    base = Limits.of(compose_config().validation)
+    assert verdict(Limits(**{**vars(base), "allow_fall": True}), fell=True).passed
+    strict = Limits(**{**vars(base), "max_cot": 0.1})
+    assert verdict(strict).checks["cost of transport"] is False
+    assert verdict(Limits(**{**vars(base), "max_cot": 1.0})).passed
