@@ -93,9 +93,10 @@ def _master(cluster, stop) -> int:
     from hydra.core.hydra_config import HydraConfig
 
     from evogen_dist import driver
+    from evogen_dist.cluster import RankUnresponsive
     from evogen_dist.config import ConfigError, register_configs, to_typed
     from evogen_dist.resume import ResumeMismatch, resumed_config
-    from evogen_dist.runlog import RunLogError
+    from evogen_dist.runlog import RunLogError, RunLogWriteError
 
     try:
         check_command_line(sys.argv[1:])
@@ -104,21 +105,47 @@ def _master(cluster, stop) -> int:
         return driver.EXIT_BAD_INPUT
     register_configs()
     codes: list[int] = []
+    write_failed: list[str] = []  # a run file that could not be written: no more jobs
+    unresponsive: list[str] = []  # a rank stopped answering: no more jobs, abort them all
 
     @hydra.main(version_base="1.3", config_path="pkg://evogen_dist.conf", config_name="config")
     def job(dict_cfg) -> None:
+        if write_failed or unresponsive:
+            return
         try:
             cfg = to_typed(dict_cfg)
             overrides = list(HydraConfig.get().overrides.task)
             if cfg.resume:
                 cfg = resumed_config(cfg, overrides)
             codes.append(driver.run_master(cfg, cluster, " ".join([PROG] + sys.argv[1:]), stop))
+        except RunLogWriteError as exc:
+            fail(f"{exc}; once the cause is fixed, continue with: {PROG} resume={exc.path}")
+            codes.append(driver.EXIT_INTERRUPTED)
+            write_failed.append(str(exc.path))
+        except RankUnresponsive as exc:
+            fail(str(exc))
+            codes.append(driver.EXIT_INTERRUPTED)
+            unresponsive.append(str(exc))
         except (ConfigError, RunLogError, ResumeMismatch) as exc:
             fail(str(exc))
             codes.append(driver.EXIT_BAD_INPUT)
 
     job()
+    if write_failed:
+        raise _LeaveTheFileAlone
+    if unresponsive:
+        raise _AbortTheRanks
     return max(codes, default=driver.EXIT_OK)
+
+
+class _LeaveTheFileAlone(Exception):
+    """A write to the run file failed: end the process without HDF5's own clean-up, which
+    would only fail again flushing the file (and can crash); its complete generations are on
+    disk already."""
+
+
+class _AbortTheRanks(Exception):
+    """A rank stopped answering: only MPI_Abort ends it (and with it, every rank)."""
 
 
 def main() -> None:
@@ -131,7 +158,7 @@ def main() -> None:
     cluster = Cluster()
     if not cluster.is_master:
         sys.exit(protocol.serve(cluster))
-    code = driver.EXIT_FAILED
+    code, leave_the_file_alone = driver.EXIT_FAILED, False
     try:
         code = _master(cluster, stop)
     except SystemExit as exc:  # Hydra exits for --help and its own errors
@@ -139,8 +166,18 @@ def main() -> None:
     except KeyboardInterrupt:  # Ctrl-C twice: the run file holds every finished generation
         print(f"{PROG}: stopped at once (second Ctrl-C)", file=sys.stderr)
         cluster.abort(130)
+    except _LeaveTheFileAlone:
+        code, leave_the_file_alone = driver.EXIT_INTERRUPTED, True
+    except _AbortTheRanks:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        cluster.abort(driver.EXIT_INTERRUPTED)
     finally:
         protocol.shutdown(cluster, code)
+    if leave_the_file_alone:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
     sys.exit(code)
 
 

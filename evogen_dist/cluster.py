@@ -5,14 +5,17 @@ each population. The wire carries float64 only: genomes go out with Scatterv, re
 back with Gatherv as rows [cost, terms..., diverged, fell, distance, seconds]. Control
 messages (start a job, evaluate generation g, stop) are small broadcasts.
 
-A failure while evaluating on any rank is caught there, gathered, and raised on the master as
+A failure while evaluating on any rank is caught there, reported, and raised on the master as
 EvaluationFailed naming the rank, generation, candidate and exception; the master then tells
-every rank to stop, so the job ends within seconds instead of hanging.
+every rank to stop, so the job ends within seconds instead of hanging. A rank that does not
+report within the master's `timeout` (stopped, on a stalled node or file system) is named in
+RankUnresponsive; the master then aborts the job.
 """
 
 from __future__ import annotations
 
 import socket
+import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -25,6 +28,13 @@ from evogen_dist.evaluate import CandidateError, Evaluation
 
 class EvaluationFailed(RuntimeError):
     """An exception while evaluating a candidate, on some rank."""
+
+
+class RankUnresponsive(RuntimeError):
+    """A rank did not report its share of a population within the master's timeout."""
+
+
+_REPORT = 17  # message tag: a rank's report (None or its error) after evaluating its share
 
 
 @dataclass(frozen=True)
@@ -74,13 +84,43 @@ class Cluster:
     def abort(self, code: int) -> None:
         self.comm.Abort(code)
 
+    def _reports(self, error: str | None, deadline: float | None, started: float) -> None:
+        """Collective: every rank reports to the master (None or its error); the master
+        raises EvaluationFailed for the first error, or RankUnresponsive when a rank has not
+        reported by `deadline` (time.monotonic()). The master polls, as MPI's own blocking
+        calls do, so that it can keep time."""
+        if not self.is_master:
+            self.comm.send(error, dest=0, tag=_REPORT)
+            return
+        pending = {rank: self.comm.irecv(source=rank, tag=_REPORT)
+                   for rank in range(1, self.size)}
+        reports = {0: error}
+        while pending:
+            for rank, request in list(pending.items()):
+                done, report = request.test()
+                if done:
+                    reports[rank] = report
+                    del pending[rank]
+            if pending and deadline is not None and time.monotonic() > deadline:
+                rank = min(pending)
+                raise RankUnresponsive(
+                    f"rank {rank} on host {self.hosts[rank]} has not answered for "
+                    f"{time.monotonic() - started:.0f} s")
+            time.sleep(0)
+        failed = [(rank, reports[rank]) for rank in sorted(reports) if reports[rank]]
+        if failed:
+            rank, message = failed[0]
+            raise EvaluationFailed(f"rank {rank}: {message}")
+
     # -- populations -------------------------------------------------------------------------
     def evaluate(self, evaluate: Callable[[NDArray], Evaluation], genomes: NDArray | None,
-                 generation: int, n_candidates: int, n_genes: int, n_terms: int
-                 ) -> Gathered | None:
+                 generation: int, n_candidates: int, n_genes: int, n_terms: int,
+                 timeout: float | None = None) -> Gathered | None:
         """Collective: scatter (P, D) genomes from the master, evaluate each share with
         `evaluate`, gather the results. Returns Gathered on the master, None elsewhere.
-        `generation` (0-based, as in the run file) only labels error messages."""
+        `generation` (0-based, as in the run file) only labels error messages. On the master,
+        `timeout` (s from the call) bounds the wait for every rank's report."""
+        started = time.monotonic()
         counts = split_counts(n_candidates, self.size)
         offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
         local = np.empty((counts[self.rank], n_genes))
@@ -103,7 +143,7 @@ class Cluster:
                      f"{type(cause).__name__}: {cause}")
         except Exception as exc:
             error = f"generation {generation}: {type(exc).__name__}: {exc}"
-        self.check_all(error)
+        self._reports(error, None if timeout is None else started + timeout, started)
 
         gathered = np.empty((n_candidates, width)) if self.is_master else None
         receive = [gathered, (counts * width, offsets * width), MPI.DOUBLE] if self.is_master \

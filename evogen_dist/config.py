@@ -214,6 +214,16 @@ class RunConfig:
 
 
 @dataclass
+class ClusterConfig:
+    """The ranks. A rank that has not reported its share of a population within
+    max(watchdog_floor, watchdog_factor x the slowest generation so far) s, from the moment
+    the population went out, ends the job (the run file resumable, exit code 75)."""
+
+    watchdog_floor: float = 60.0  # s: start-up, the first generation, a slow shared node
+    watchdog_factor: float = 10.0  # a generation may take this many times the slowest yet
+
+
+@dataclass
 class Config:
     seed: int = 0
     resume: Optional[str] = None  # path of a run file to continue
@@ -225,6 +235,7 @@ class Config:
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
     validation: ValidationConfig = field(default_factory=ValidationConfig)
     run: RunConfig = field(default_factory=RunConfig)
+    cluster: ClusterConfig = field(default_factory=ClusterConfig)
 
 
 def creature_label(name: str, path: Optional[str]) -> str:
@@ -399,6 +410,8 @@ def check(cfg: Config) -> Config:
     for key in ("seconds", "max_drift_ratio", "max_yaw_deg"):
         _positive(f"validation.{key}", getattr(v, key))
     _positive("validation.min_speed_bl", v.min_speed_bl, allow_zero=True)
+    _positive("cluster.watchdog_floor", cfg.cluster.watchdog_floor)
+    _positive("cluster.watchdog_factor", cfg.cluster.watchdog_factor)
     if not cfg.run.path:
         raise ConfigError("run.path: expected a file path, got an empty string")
     return cfg

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist import __version__, config as config_module, protocol
-from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered
+from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered, RankUnresponsive
 from evogen_dist.config import Config
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluator
@@ -69,6 +69,7 @@ class Master:
         self.evaluator = Evaluator(cfg, self.creature)
         self.n_genes = self.evaluator.genome_map.size
         self.n_terms = len(self.evaluator.term_names)
+        self.slowest_generation = 0.0  # s, wall time of the slowest generation so far
 
     def header(self) -> RunHeader:
         c, ev = self.creature, self.evaluator
@@ -94,10 +95,14 @@ class Master:
                     terms=terms.copy(), joint_params=joint_params, ctrl=ctrl)
 
     def evaluate(self, genomes: NDArray, generation: int) -> Gathered:
-        """Collective: every rank evaluates its share of genomes (P, D)."""
+        """Collective: every rank evaluates its share of genomes (P, D), within the
+        watchdog's bound (cluster.watchdog_*: the floor, or the factor times the slowest
+        generation so far)."""
+        c = self.cfg.cluster
+        bound = max(c.watchdog_floor, c.watchdog_factor * self.slowest_generation)
         protocol.request_evaluation(self.cluster, generation, len(genomes))
         return self.cluster.evaluate(self.evaluator.evaluate, genomes, generation,
-                                     len(genomes), self.n_genes, self.n_terms)
+                                     len(genomes), self.n_genes, self.n_terms, timeout=bound)
 
     def run(self, writer: RunWriter, logged: Run | None) -> int:
         cfg = self.cfg
@@ -106,6 +111,7 @@ class Master:
         n_logged = logged.n_generations if logged is not None else 0
         if logged is not None and n_logged:
             progress.elapsed_before = float(logged.elapsed_s[-1])
+            self.slowest_generation = float(logged.wall_time_s.max())
         self.best = logged.best if logged is not None else None
         best_cost = self.best.cost if self.best is not None else math.inf
         genome_map = self.evaluator.genome_map
@@ -144,6 +150,7 @@ class Master:
             ev = gathered.evaluation
             es.tell(asked, ev.costs.tolist())
             wall = time.perf_counter() - started
+            self.slowest_generation = max(self.slowest_generation, wall)
             i_best = int(np.argmin(ev.costs))
             improved = None
             if ev.costs[i_best] < best_cost and not ev.diverged[i_best]:
@@ -236,7 +243,13 @@ def run_master(cfg: Config, cluster: Cluster, command: str, stop: StopRequest) -
             raise error
         logged = None
         if cfg.resume:
-            check_resumable(cfg.resume, master.header(), cfg.run.allow_other_versions)
+            finished = check_resumable(cfg.resume, master.header(),
+                                       cfg.run.allow_other_versions, cfg.optimizer)
+            if finished is not None:
+                log.info("%s: %s; nothing to do (raise its budget to continue it, e.g. "
+                         "optimizer.max_generations=%d)", cfg.resume, finished,
+                         2 * cfg.optimizer.max_generations)
+                return EXIT_OK
             writer, logged = RunWriter.resume(cfg.resume)
             log.info("resuming %s: %d generation(s) logged, replayed through CMA-ES; "
                      "simulating from generation %d of %d", writer.path, logged.n_generations,
@@ -247,7 +260,9 @@ def run_master(cfg: Config, cluster: Cluster, command: str, stop: StopRequest) -
                  config_module.creature_label(cfg.creature.name, cfg.creature.path),
                  cfg.sharing.mode, master.n_genes, cfg.optimizer.popsize,
                  cluster.size, writer.path)
-        for line in describe_legs(cfg, master.creature, master.evaluator.genome_map):
+        started = cfg if logged is None else config_module.from_yaml(logged.config_yaml)
+        gmap = master.evaluator.genome_map
+        for line in describe_legs(cfg, master.creature, gmap, prior_switch(started, gmap)):
             log.info(line)
         return master.run(writer, logged)
     except EvaluationFailed as exc:
@@ -255,6 +270,14 @@ def run_master(cfg: Config, cluster: Cluster, command: str, stop: StopRequest) -
         if writer is not None:
             writer.set_status("failed", str(exc))
         return EXIT_FAILED
+    except RankUnresponsive as exc:
+        how = f"continue with: evogen-dist resume={writer.path}" if writer is not None else ""
+        if writer is not None:
+            writer.set_status("interrupted", f"{exc}; {how}")
+            how = f"{writer.path} keeps its {writer.n_generations} complete generation(s); {how}"
+        raise RankUnresponsive(f"{exc} (watchdog: cluster.watchdog_floor "
+                               f"{cfg.cluster.watchdog_floor:g} s, watchdog_factor "
+                               f"{cfg.cluster.watchdog_factor:g}); {how}") from None
     finally:
         if writer is not None:
             writer.close()

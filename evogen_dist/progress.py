@@ -16,15 +16,16 @@ import numpy as np
 from evogen_dist.config import Config
 from evogen_dist.creatures import Creature
 from evogen_dist.evaluate import Evaluation
-from evogen_dist.schedule import prior_switch
 from evogen_dist.sharing import GenomeMap
 
 
 _SIDES = {1: "left", -1: "right", 0: "midline"}
 
 
-def describe_legs(cfg: Config, creature: Creature, genome_map: GenomeMap) -> list[str]:
-    """The run's first lines about the body: which legs, where from, and how they share."""
+def describe_legs(cfg: Config, creature: Creature, genome_map: GenomeMap,
+                  switch: int) -> list[str]:
+    """The run's first lines about the body: which legs, where from, and how they share
+    (switch: the generation per_joint's mirrored prior frees the deviations)."""
     origin = ("built in" if cfg.creature.name != "mjcf" else
               "from creature.legs" if cfg.creature.legs else "found from the kinematic tree")
     names = creature.joint_names
@@ -42,7 +43,7 @@ def describe_legs(cfg: Config, creature: Creature, genome_map: GenomeMap) -> lis
                   f"{', '.join(genome_map.copied_legs)}")
         if cfg.sharing.mode == "per_joint":  # the mirrored prior
             copied = (f"the search starts mirrored ({copied}); from generation "
-                      f"{prior_switch(cfg, genome_map)} each copied joint also searches its "
+                      f"{switch} each copied joint also searches its "
                       "own deviation (sharing.prior=mirrored)")
         if own:
             copied += f"; with their own parameters (another number of joints): {', '.join(own)}"

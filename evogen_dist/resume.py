@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.config import Config, ConfigError, from_yaml
-from evogen_dist.runlog import RunHeader, open_run
+from evogen_dist.config import Config, ConfigError, OptimizerConfig, from_yaml
+from evogen_dist.runlog import Run, RunHeader, open_run
 
 log = logging.getLogger("evogen_dist")
 
@@ -27,7 +27,8 @@ RESUMABLE_CHANGES = ("resume", "optimizer.max_generations", "optimizer.max_evalu
                      "optimizer.max_wall_time", "sim.threads", "run.overwrite",
                      "run.allow_other_versions", "validation.candidates", "validation.seconds",
                      "validation.max_drift_ratio", "validation.max_yaw_deg",
-                     "validation.min_speed_bl")
+                     "validation.min_speed_bl", "cluster.watchdog_floor",
+                     "cluster.watchdog_factor")
 
 
 class ResumeMismatch(ValueError):
@@ -39,12 +40,16 @@ PHYSICS_PACKAGES = ("mujoco", "numpy", "cma")
 """Packages whose version can change a run's numbers: the physics, the arrays, the search."""
 
 
-def check_resumable(path: str, header: RunHeader, allow_other_versions: bool = False) -> None:
+def check_resumable(path: str, header: RunHeader, allow_other_versions: bool = False,
+                    budget: OptimizerConfig | None = None) -> str | None:
     """Raise ResumeMismatch, before the file is touched, if the run at `path` logged other
     genome entries or cost terms than this version of evogen-dist makes, or was started with
-    other versions of PHYSICS_PACKAGES (unless allow_other_versions: then it only warns)."""
+    other versions of PHYSICS_PACKAGES (unless allow_other_versions: then it only warns).
+    Returns why there is nothing to do when the run is finished and `budget` (the resumed
+    config's) would not take it further, else None."""
     with open_run(path) as logged:
         old = logged.header
+        finished = None if budget is None else _finished(logged, budget)
     changed = [f"{name} {old.versions.get(name, 'unknown')} -> {header.versions[name]}"
                for name in PHYSICS_PACKAGES
                if old.versions.get(name) != header.versions[name]]
@@ -66,6 +71,24 @@ def check_resumable(path: str, header: RunHeader, allow_other_versions: bool = F
             raise ResumeMismatch(
                 f"resume: {path} logs {what} {shown}; continue it with the evogen-dist that "
                 f"started it (logged version: {old.versions.get('evogen-dist', 'unknown')})")
+    return finished
+
+
+def _finished(logged: Run, budget: OptimizerConfig) -> str | None:
+    """Why a finished run would stop again at once under `budget`, or None if it goes on (a
+    raised max_generations, max_evaluations or max_wall_time continues it)."""
+    if logged.status != "finished":
+        return None
+    n = logged.n_generations
+    reason = f"the run is finished ({logged.status_reason}, {n} generations)"
+    if logged.status_reason.startswith("cma"):
+        return reason  # CMA-ES stopped itself: replayed, it stops at the same generation
+    elapsed = float(logged.elapsed_s[-1]) if n else 0.0
+    goes_on = (n < budget.max_generations
+               and (budget.max_evaluations is None
+                    or n * logged.header.popsize < budget.max_evaluations)
+               and (budget.max_wall_time is None or elapsed < budget.max_wall_time))
+    return None if goes_on else reason
 
 
 def check_replayed(asked: NDArray, logged: NDArray, generation: int, path: str) -> None:

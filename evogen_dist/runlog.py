@@ -17,12 +17,17 @@ disk is consistent at every instant, and on three rules of this module:
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
 import os
+import re
 import socket
 import struct
 import time
 import zlib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Self
@@ -49,6 +54,17 @@ _EXISTS = "exists; replace it with run.overwrite=true, or choose another run.pat
 
 class RunLogError(ValueError):
     """A run log cannot be created, read or resumed; the message names the file and why."""
+
+
+class RunLogWriteError(RunLogError):
+    """Writing to a run log failed (a full disk, a quota, an I/O error, a file system gone
+    read-only); the generations complete before it are safe in the file."""
+
+    def __init__(self, path: Path, cause: BaseException, complete: int) -> None:
+        self.path, self.complete = path, complete
+        self.cause = _write_failure(cause)
+        super().__init__(f"{path}: cannot write ({self.cause}); its {complete} complete "
+                         f"generation(s) are safe in it")
 
 
 @dataclass(frozen=True)
@@ -181,6 +197,8 @@ class RunWriter:
         self._best = best
         self._durable = durable
         self._status = "running"
+        self._failed: BaseException | None = None  # a write failed: nothing more is written
+        self._lock: int | None = None
 
     @classmethod
     def create(
@@ -197,7 +215,15 @@ class RunWriter:
         if path.exists() and not overwrite:
             raise RunLogError(f"{path}: {_EXISTS}")
         _check_header(header)
-        return cls._build(path, header, None, replace=overwrite, durable=durable)
+        lock = _lock(path)
+        try:
+            if path.exists():  # a live writer elsewhere that the lock cannot see
+                _refuse_a_live_run(path)
+            return cls._build(path, header, None, replace=overwrite, durable=durable,
+                              lock=lock)
+        except BaseException:
+            _unlock(path, lock)
+            raise
 
     @classmethod
     def resume(
@@ -212,18 +238,20 @@ class RunWriter:
         """
         path = Path(path)
         run = open_run(path)
-        _wait_for_writer_exit(run)
-        return cls._build(path, run.header, run, replace=True, durable=durable), run
+        lock = _lock(path)
+        try:
+            _wait_for_writer_exit(run)
+            return cls._build(path, run.header, run, replace=True, durable=durable,
+                              lock=lock), run
+        except BaseException:
+            _unlock(path, lock)
+            raise
 
     @classmethod
     def _build(
         cls, path: Path, header: RunHeader, previous: Run | None, *, replace: bool,
-        durable: bool,
+        durable: bool, lock: int,
     ) -> RunWriter:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise RunLogError(f"{path}: cannot create its directory: {_one_line(e)}") from None
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         try:
             file = h5py.File(tmp, "w", libver=_LIBVER, locking="best-effort")
@@ -234,6 +262,7 @@ class RunWriter:
             n, best = (0, None) if previous is None else _copy_run(file, previous)
             file.swmr_mode = True
             writer = cls(file, path, header, n, best, durable)
+            writer._lock = lock
             writer._flush()
             if replace:
                 os.replace(tmp, path)
@@ -242,12 +271,15 @@ class RunWriter:
                 os.unlink(tmp)
             _fsync_directory(path.parent)
         except BaseException as e:
-            file.close()
             tmp.unlink(missing_ok=True)
+            try:
+                file.close()
+            except (OSError, RuntimeError):
+                pass  # the write that failed fails again: the file is gone already
             if isinstance(e, FileExistsError):
                 raise RunLogError(f"{path}: {_EXISTS}") from None
-            if isinstance(e, OSError):
-                raise RunLogError(f"{path}: cannot create: {_one_line(e)}") from None
+            if isinstance(e, (OSError, RuntimeError)):
+                raise RunLogError(f"{path}: cannot create: {_write_failure(e)}") from None
             raise
         return writer
 
@@ -266,19 +298,20 @@ class RunWriter:
         g = self._n
         rows = _checked_rows(generation, self._header)
         best_values = None if best is None else _checked_best(best, self._header, g)
-        if best_values is not None:
-            if self._best is not None:  # keep the old best whole while `best` is rewritten
-                _write_slot(self._slots["best_previous"], _best_values(self._best))
-                self._flush()
-            _write_slot(self._slots["best"], best_values)
         current = best if best is not None else self._best
         rows["best_cost"] = np.float64(np.nan if current is None else current.cost)
-        for name, value in rows.items():
-            _append_row(self._rows[name], g, value)
-        self._flush()
-        _write(self._scalars["n_generations"], np.int64(g + 1))  # the commit
-        _write(self._scalars["heartbeat"], np.float64(time.time()))
-        self._flush()
+        with self._writing():
+            if best_values is not None:
+                if self._best is not None:  # keep the old best whole while `best` is rewritten
+                    _write_slot(self._slots["best_previous"], _best_values(self._best))
+                    self._flush()
+                _write_slot(self._slots["best"], best_values)
+            for name, value in rows.items():
+                _append_row(self._rows[name], g, value)
+            self._flush()
+            _write(self._scalars["n_generations"], np.int64(g + 1))  # the commit
+            _write(self._scalars["heartbeat"], np.float64(time.time()))
+            self._flush()
         self._n, self._best = g + 1, current
 
     def set_gait(self, gait: Gait) -> None:
@@ -287,43 +320,66 @@ class RunWriter:
             raise ValueError(f"gait: generation {gait.generation}, index {gait.index} is not "
                              f"a logged candidate ({self._n} generations of "
                              f"{self._header.popsize})")
-        _write(self._scalars["gait"], np.array(
-            [gait.generation, gait.index, gait.validated, gait.tried], np.int64))
-        self._flush()
+        with self._writing():
+            _write(self._scalars["gait"], np.array(
+                [gait.generation, gait.index, gait.validated, gait.tried], np.int64))
+            self._flush()
 
     def set_status(self, status: str, reason: str = "") -> None:
         """Record "running", "finished", "interrupted" (resumable) or "failed" (an evaluation
         raised), with a reason (<= 1 KiB of UTF-8)."""
         if status not in STATUSES:
             raise ValueError(f"status {status!r} is not one of {STATUSES}")
-        _write(self._scalars["status_reason"], _fixed_string(reason, _REASON_BYTES))
-        _write(self._scalars["status"], _fixed_string(status, _STATUS_BYTES))
-        _write(self._scalars["heartbeat"], np.float64(time.time()))
-        self._flush()
+        with self._writing():
+            _write(self._scalars["status_reason"], _fixed_string(reason, _REASON_BYTES))
+            _write(self._scalars["status"], _fixed_string(status, _STATUS_BYTES))
+            _write(self._scalars["heartbeat"], np.float64(time.time()))
+            self._flush()
         self._status = status
 
     def close(self) -> None:
-        """Close the file; a run not marked finished is marked interrupted."""
-        if not self._file:
+        """Close the file; a run not marked finished is marked interrupted. After a failed
+        write the file is left as it is on disk (its complete generations are safe): HDF5
+        would only fail again, flushing, so the handle is kept until the process exits."""
+        if self._failed or not self._file:
             return
-        if self._status == "running":
-            self.set_status("interrupted", "closed before the run finished")
-        self._file.close()  # writes the final superblock, consistency flags cleared
-        if self._durable:
-            fd = os.open(self.path, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
+        try:
+            if self._status == "running":
+                self.set_status("interrupted", "closed before the run finished")
+            with self._writing():
+                self._file.close()  # writes the final superblock, consistency flags cleared
+                if self._durable:
+                    fd = os.open(self.path, os.O_RDONLY)
+                    try:
+                        os.fsync(fd)
+                    finally:
+                        os.close(fd)
+        finally:
+            if self._lock is not None:
+                _unlock(self.path, self._lock)
+                self._lock = None
 
     def __enter__(self) -> Self:
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: object) -> None:
-        if exc_type is not None and self._status == "running":
+        if exc_type is not None and self._status == "running" and not self._failed:
             self.set_status("interrupted", f"{exc_type.__name__}: {exc}".removesuffix(": "))
         self.close()
+
+    @contextmanager
+    def _writing(self) -> Iterator[None]:
+        """Around every write: a failure of the file system (ENOSPC, EDQUOT, EIO, EROFS, ...,
+        raised by h5py as OSError or RuntimeError) becomes RunLogWriteError, and the writer
+        writes nothing more."""
+        if self._failed:
+            raise RunLogError(f"{self.path}: a write failed before; nothing more is written")
+        try:
+            yield
+        except (OSError, RuntimeError) as e:
+            self._failed = e  # kept, with the h5py objects its frames hold: freed, they fail
+            raise RunLogWriteError(self.path, e, self._n) from None  # again, noisily
 
     def _flush(self) -> None:
         """Make everything written visible to readers (and durable, if asked)."""
@@ -806,6 +862,82 @@ def _strings(dataset: h5py.Dataset) -> tuple[str, ...]:
 
 def _one_line(error: BaseException) -> str:
     return " ".join(str(error).split())
+
+
+def _write_failure(error: BaseException) -> str:
+    """The cause of a failed write in a few words: "No space left on device (errno 28)"."""
+    if isinstance(error, OSError) and error.errno:
+        return f"{os.strerror(error.errno)} (errno {error.errno})"
+    found = re.search(r"errno = (\d+)", str(error))  # h5py's RuntimeError carries it in text
+    if found:
+        number = int(found[1])
+        return f"{os.strerror(number)} (errno {number})"
+    return _one_line(error)
+
+
+# -- one writer --------------------------------------------------------------------------------
+
+
+def lock_path(path: Path) -> Path:
+    """The lock file beside a run file, held (fcntl) by its writer while it writes."""
+    return path.with_name(f".{path.name}.lock")
+
+
+def _lock(path: Path) -> int:
+    """Take the run file's writer lock (fcntl, on the lock file beside it): an fd, released
+    by `_unlock` or by the process's end, so a writer that died never leaves it held.
+    RunLogError naming the holder's host and process if another writer holds it."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RunLogError(f"{path}: cannot create its directory: {_one_line(e)}") from None
+    lock = lock_path(path)
+    while True:
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as e:
+            raise RunLogError(f"{path}: cannot create its lock file {lock.name}: "
+                              f"{_one_line(e)}") from None
+        try:
+            fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            holder = os.pread(fd, 256, 0).decode(errors="replace").split()
+            os.close(fd)
+            if e.errno not in (errno.EACCES, errno.EAGAIN):
+                raise RunLogError(f"{path}: cannot lock {lock.name}: {_one_line(e)}") from None
+            who = (f"process {holder[1]} on host {holder[0]}" if len(holder) == 2
+                   else "another process")
+            raise RunLogError(f"{path}: is being written by {who}; a run file has one "
+                              "writer: wait for that run to end, or choose another run.path"
+                              ) from None
+        try:
+            if os.stat(lock).st_ino == os.fstat(fd).st_ino:
+                break  # still the lock file: no writer unlinked it as we took it
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{socket.gethostname()} {os.getpid()}\n".encode(), 0)
+    return fd
+
+
+def _unlock(path: Path, fd: int) -> None:
+    """Release the writer lock taken by `_lock`, and remove its file."""
+    lock_path(path).unlink(missing_ok=True)
+    os.close(fd)
+
+
+def _refuse_a_live_run(path: Path) -> None:
+    """RunLogError if `path` holds a run whose writer is alive (seen by its heartbeat, for a
+    writer on a host whose locks this one cannot see); anything else may be replaced."""
+    try:
+        run = open_run(path)
+    except RunLogError:
+        return
+    if run.is_live:
+        raise RunLogError(f"{path}: is being written by process {run.writer_pid} on host "
+                          f"{run.writer_host}; a run file has one writer: wait for that run to "
+                          "end, or choose another run.path")
 
 
 # -- is the writer alive? ----------------------------------------------------------------------

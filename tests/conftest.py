@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -24,6 +25,26 @@ def run_cli(args: list[str], ranks: int | None = None, timeout: float = 300,
             cwd: Path | None = None, env: dict | None = None) -> subprocess.CompletedProcess:
     return subprocess.run(command(args, ranks), capture_output=True, text=True, timeout=timeout,
                           cwd=cwd, env={**os.environ, **(env or {})})
+
+
+def wait_for_generations(path: Path, n: int, proc: subprocess.Popen,
+                         timeout: float = 120) -> None:
+    """Wait until the run file at `path` holds `n` complete generations, while `proc` (the
+    job writing it) runs."""
+    from evogen_dist.runlog import open_run
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists():
+            try:
+                with open_run(path) as run:
+                    if run.n_generations >= n:
+                        return
+            except ValueError:
+                pass  # not yet created completely
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    raise AssertionError(f"{path} did not reach {n} generations")
 
 
 @pytest.fixture

@@ -13,7 +13,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import command, run_cli
+from conftest import command, run_cli, wait_for_generations
 from evogen_dist.runlog import open_run
 
 pytestmark = pytest.mark.integration  # real mpirun / SLURM / subprocess jobs
@@ -35,21 +35,6 @@ def start(path, extra=()):
     return subprocess.Popen(command([*BUDGET, f"run.path={path}", *extra], ranks=2),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-
-
-def wait_for_generations(path, n, proc, timeout=120):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if path.exists():
-            try:
-                with open_run(path) as run:
-                    if run.n_generations >= n:
-                        return
-            except ValueError:
-                pass  # not yet created completely
-        assert proc.poll() is None, proc.communicate()
-        time.sleep(0.05)
-    raise AssertionError(f"{path} did not reach {n} generations")
 
 
 def killed_after(path, generations):

@@ -440,6 +440,8 @@ def test_writer_on_another_host_counts_as_gone_once_its_heartbeat_is_stale(
             break
     monkeypatch.setattr(runlog.socket, "gethostname", lambda: "elsewhere")
     monkeypatch.setattr(runlog, "_STALE_AFTER_MIN_S", 1.0)
+    # a file system that shares no locks between the hosts: the heartbeat is all there is
+    monkeypatch.setattr(runlog, "_lock", lambda path: os.open(os.devnull, os.O_RDONLY))
     assert open_run(path).state == "live"  # judged by the heartbeat alone
     with pytest.raises(RunLogError, match="is being written on host"):
         RunWriter.resume(path)  # the heartbeat moves: a live writer
