@@ -17,8 +17,11 @@ from packaging.version import InvalidVersion, Version
 
 def newest_release(name: str) -> Version | None:
     """The newest final release of `name` on the package index, or None if it can't be asked."""
-    answer = subprocess.run([sys.executable, "-m", "pip", "index", "versions", name],
-                            capture_output=True, text=True, timeout=120)
+    try:
+        answer = subprocess.run([sys.executable, "-m", "pip", "index", "versions", name],
+                                capture_output=True, text=True, timeout=20)
+    except subprocess.TimeoutExpired:
+        return None
     for line in answer.stdout.splitlines():
         if line.startswith("Available versions:"):
             versions = []
