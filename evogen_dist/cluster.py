@@ -34,7 +34,7 @@ class RankUnresponsive(RuntimeError):
     """A rank did not report its share of a population within the master's timeout."""
 
 
-_REPORT = 17  # message tag: a rank's report (None or its error) after evaluating its share
+_REPORT, _ERROR = 17, 18  # message tags: whether a rank's share failed; the error's message
 
 
 @dataclass(frozen=True)
@@ -85,32 +85,34 @@ class Cluster:
         self.comm.Abort(code)
 
     def _reports(self, error: str | None, deadline: float | None, started: float) -> None:
-        """Collective: every rank reports to the master (None or its error); the master
-        raises EvaluationFailed for the first error, or RankUnresponsive when a rank has not
-        reported by `deadline` (time.monotonic()). The master polls, as MPI's own blocking
-        calls do, so that it can keep time."""
+        """Collective: every rank reports to the master whether its share failed (one byte,
+        then the message if it did); the master raises EvaluationFailed for the first error,
+        or RankUnresponsive when a rank has not reported by `deadline` (time.monotonic()).
+        The master polls, as MPI's own blocking calls do, so that it can keep time."""
+        failed = np.array([error is not None], dtype=np.int8)
         if not self.is_master:
-            self.comm.send(error, dest=0, tag=_REPORT)
+            self.comm.Send(failed, dest=0, tag=_REPORT)
+            if error is not None:
+                self.comm.send(error, dest=0, tag=_ERROR)
             return
-        pending = {rank: self.comm.irecv(source=rank, tag=_REPORT)
-                   for rank in range(1, self.size)}
-        reports = {0: error}
-        while pending:
-            for rank, request in list(pending.items()):
-                done, report = request.test()
-                if done:
-                    reports[rank] = report
-                    del pending[rank]
-            if pending and deadline is not None and time.monotonic() > deadline:
-                rank = min(pending)
+        flags = np.zeros((self.size, 1), dtype=np.int8)
+        flags[0] = failed
+        requests = [self.comm.Irecv(flags[rank], source=rank, tag=_REPORT)
+                    for rank in range(1, self.size)]
+        while not MPI.Request.Testall(requests):
+            if deadline is not None and time.monotonic() > deadline:
+                rank = next(r for r, request in enumerate(requests, 1) if not request.Test())
                 raise RankUnresponsive(
                     f"rank {rank} on host {self.hosts[rank]} has not answered for "
                     f"{time.monotonic() - started:.0f} s")
             time.sleep(0)
-        failed = [(rank, reports[rank]) for rank in sorted(reports) if reports[rank]]
-        if failed:
-            rank, message = failed[0]
-            raise EvaluationFailed(f"rank {rank}: {message}")
+        errors = {rank: self.comm.recv(source=rank, tag=_ERROR)
+                  for rank in range(1, self.size) if flags[rank, 0]}
+        if error is not None:
+            errors[0] = error
+        if errors:
+            rank = min(errors)
+            raise EvaluationFailed(f"rank {rank}: {errors[rank]}")
 
     # -- populations -------------------------------------------------------------------------
     def evaluate(self, evaluate: Callable[[NDArray], Evaluation], genomes: NDArray | None,
