@@ -1,9 +1,10 @@
 """The MPI layer, and the only module that imports mpi4py.
 
 Rank 0 (the master) drives; every rank, the master included, evaluates a contiguous share of
-each population. The wire carries float64 only: genomes go out with Scatterv, results come
-back with Gatherv as rows [cost, terms..., diverged, fell, distance, seconds]. Control
-messages (start a job, evaluate generation g, stop) are small broadcasts.
+each population. The data travel as float64 arrays: genomes go out with Scatterv, results
+come back with Gatherv as rows [cost, terms..., diverged, fell, distance, seconds]. Between
+the two, each rank reports one byte (its share failed or not; then the error's text if it
+did). Control messages (start a job, evaluate generation g, stop) are small broadcasts.
 
 A failure while evaluating on any rank is caught there, reported, and raised on the master as
 EvaluationFailed naming the rank, generation, candidate and exception; the master then tells
