@@ -88,7 +88,14 @@ def check_command_line(argv: list[str]) -> None:
         raise ValueError(_flatten_error(exc)) from None
 
 
-def _master(cluster, stop) -> int:
+# How the master ends after a job: normally; without HDF5's clean-up, after a failed write to
+# the run file (it would only fail again flushing it, and can crash; the complete generations
+# are on disk already); or with MPI_Abort, after a rank stopped answering (nothing else ends it).
+EXIT, LEAVE_THE_FILE_ALONE, ABORT_THE_RANKS = "exit", "leave the file alone", "abort the ranks"
+
+
+def _master(cluster, stop) -> tuple[int, str]:
+    """Run the command line's jobs on rank 0: (exit code, how to end)."""
     import hydra
     from hydra.core.hydra_config import HydraConfig
 
@@ -102,15 +109,14 @@ def _master(cluster, stop) -> int:
         check_command_line(sys.argv[1:])
     except ValueError as exc:
         fail(str(exc))
-        return driver.EXIT_BAD_INPUT
+        return driver.EXIT_BAD_INPUT, EXIT
     register_configs()
     codes: list[int] = []
-    write_failed: list[str] = []  # a run file that could not be written: no more jobs
-    unresponsive: list[str] = []  # a rank stopped answering: no more jobs, abort them all
+    ending = [EXIT]  # once not EXIT, the remaining jobs of a multirun are skipped
 
     @hydra.main(version_base="1.3", config_path="pkg://evogen_dist.conf", config_name="config")
     def job(dict_cfg) -> None:
-        if write_failed or unresponsive:
+        if ending[0] != EXIT:
             return
         try:
             cfg = to_typed(dict_cfg)
@@ -121,31 +127,17 @@ def _master(cluster, stop) -> int:
         except RunLogWriteError as exc:
             fail(f"{exc}; once the cause is fixed, continue with: {PROG} resume={exc.path}")
             codes.append(driver.EXIT_INTERRUPTED)
-            write_failed.append(str(exc.path))
+            ending[0] = LEAVE_THE_FILE_ALONE
         except RankUnresponsive as exc:
             fail(str(exc))
             codes.append(driver.EXIT_INTERRUPTED)
-            unresponsive.append(str(exc))
+            ending[0] = ABORT_THE_RANKS
         except (ConfigError, RunLogError, ResumeMismatch) as exc:
             fail(str(exc))
             codes.append(driver.EXIT_BAD_INPUT)
 
     job()
-    if write_failed:
-        raise _LeaveTheFileAlone
-    if unresponsive:
-        raise _AbortTheRanks
-    return max(codes, default=driver.EXIT_OK)
-
-
-class _LeaveTheFileAlone(Exception):
-    """A write to the run file failed: end the process without HDF5's own clean-up, which
-    would only fail again flushing the file (and can crash); its complete generations are on
-    disk already."""
-
-
-class _AbortTheRanks(Exception):
-    """A rank stopped answering: only MPI_Abort ends it (and with it, every rank)."""
+    return max(codes, default=driver.EXIT_OK), ending[0]
 
 
 def main() -> None:
@@ -158,25 +150,21 @@ def main() -> None:
     cluster = Cluster()
     if not cluster.is_master:
         sys.exit(protocol.serve(cluster))
-    code, leave_the_file_alone = driver.EXIT_FAILED, False
+    code, ending = driver.EXIT_FAILED, EXIT
     try:
-        code = _master(cluster, stop)
+        code, ending = _master(cluster, stop)
     except SystemExit as exc:  # Hydra exits for --help and its own errors
         code = exc.code if isinstance(exc.code, int) else driver.EXIT_FAILED
     except KeyboardInterrupt:  # Ctrl-C twice: the run file holds every finished generation
         print(f"{PROG}: stopped at once (second Ctrl-C)", file=sys.stderr)
         cluster.abort(130)
-    except _LeaveTheFileAlone:
-        code, leave_the_file_alone = driver.EXIT_INTERRUPTED, True
-    except _AbortTheRanks:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        cluster.abort(driver.EXIT_INTERRUPTED)
     finally:
-        protocol.shutdown(cluster, code)
-    if leave_the_file_alone:
         sys.stdout.flush()
         sys.stderr.flush()
+        if ending == ABORT_THE_RANKS:
+            cluster.abort(code)
+        protocol.shutdown(cluster, code)
+    if ending == LEAVE_THE_FILE_ALONE:
         os._exit(code)
     sys.exit(code)
 

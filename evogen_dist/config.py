@@ -14,7 +14,7 @@ import math
 import os
 import typing
 from dataclasses import dataclass, field
-from enum import StrEnum
+from enum import StrEnum, auto
 from typing import Any, Dict, List, Optional
 
 PARAM_KINDS = ("a", "omega", "theta", "lambda")
@@ -22,40 +22,30 @@ PARAM_KINDS = ("a", "omega", "theta", "lambda")
 impulse shape (-)."""
 
 
-
 # The choices of the string-valued settings: OmegaConf refuses any other value, naming the key.
 # StrEnum members are their names as strings (cfg.sharing.mode == "mirrored").
 class CreatureName(StrEnum):
-    quadruped = "quadruped"
-    hexapod = "hexapod"
-    biped_ball = "biped_ball"
-    mjcf = "mjcf"
+    quadruped, hexapod, biped_ball, mjcf = auto(), auto(), auto(), auto()
 
 
 class SharingMode(StrEnum):
-    per_joint = "per_joint"
-    mirrored = "mirrored"
+    per_joint, mirrored = auto(), auto()
 
 
 class Prior(StrEnum):
-    none = "none"
-    mirrored = "mirrored"
+    none, mirrored = auto(), auto()
 
 
 class PhaseMode(StrEnum):
-    learned = "learned"
-    fixed = "fixed"
+    learned, fixed = auto(), auto()
 
 
 class Regulator(StrEnum):
-    atanh = "atanh"
-    asinh = "asinh"
-    power = "power"
+    atanh, asinh, power = auto(), auto(), auto()
 
 
 class Aggregate(StrEnum):
-    worst = "worst"
-    mean = "mean"
+    worst, mean = auto(), auto()
 
 
 class ConfigError(ValueError):

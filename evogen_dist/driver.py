@@ -34,12 +34,12 @@ from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered, RankUnrespo
 from evogen_dist.config import Config
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluator
+from evogen_dist.gait_choice import choose_gait, validation_starts
 from evogen_dist.progress import Progress, describe_legs
 from evogen_dist.resume import check_replayed, check_resumable
 from evogen_dist.runlog import Best, Gait, Generation, Run, RunHeader, RunWriter
 from evogen_dist.schedule import make_es, prior_switch, pycma_seed
 from evogen_dist.stopping import StopRequest
-from evogen_dist.gait_choice import choose_gait, validation_starts
 
 log = logging.getLogger("evogen_dist")
 
@@ -119,6 +119,8 @@ class Master:
         # with more generations replays the logged ones unchanged.
         started = cfg if logged is None else config_module.from_yaml(logged.config_yaml)
         switch = prior_switch(started, genome_map)
+        for line in describe_legs(cfg, self.creature, genome_map, switch):
+            log.info(line)
         restart, es = 0, make_es(cfg, genome_map, 0, held=switch > 0)
         generation, evaluations = 0, 0
         reason = "max_generations"
@@ -260,24 +262,19 @@ def run_master(cfg: Config, cluster: Cluster, command: str, stop: StopRequest) -
                  config_module.creature_label(cfg.creature.name, cfg.creature.path),
                  cfg.sharing.mode, master.n_genes, cfg.optimizer.popsize,
                  cluster.size, writer.path)
-        started = cfg if logged is None else config_module.from_yaml(logged.config_yaml)
-        gmap = master.evaluator.genome_map
-        for line in describe_legs(cfg, master.creature, gmap, prior_switch(started, gmap)):
-            log.info(line)
         return master.run(writer, logged)
     except EvaluationFailed as exc:
         log.error("evaluation failed on %s", exc)
         if writer is not None:
             writer.set_status("failed", str(exc))
         return EXIT_FAILED
-    except RankUnresponsive as exc:
-        how = f"continue with: evogen-dist resume={writer.path}" if writer is not None else ""
-        if writer is not None:
-            writer.set_status("interrupted", f"{exc}; {how}")
-            how = f"{writer.path} keeps its {writer.n_generations} complete generation(s); {how}"
-        raise RankUnresponsive(f"{exc} (watchdog: cluster.watchdog_floor "
-                               f"{cfg.cluster.watchdog_floor:g} s, watchdog_factor "
-                               f"{cfg.cluster.watchdog_factor:g}); {how}") from None
+    except RankUnresponsive as exc:  # only while generations run: the writer exists
+        resume = f"continue with: evogen-dist resume={writer.path}"
+        writer.set_status("interrupted", f"{exc}; {resume}")
+        raise RankUnresponsive(
+            f"{exc} (watchdog: cluster.watchdog_floor {cfg.cluster.watchdog_floor:g} s, "
+            f"watchdog_factor {cfg.cluster.watchdog_factor:g}); {writer.path} keeps its "
+            f"{writer.n_generations} complete generation(s); {resume}") from None
     finally:
         if writer is not None:
             writer.close()

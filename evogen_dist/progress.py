@@ -32,8 +32,7 @@ def describe_legs(cfg: Config, creature: Creature, genome_map: GenomeMap,
     legs = "; ".join(f"{leg.name} ({_SIDES[leg.side]}: {', '.join(names[j] for j in leg.joints)})"
                      for leg in creature.legs) or "none"
     lines = [f"legs, {origin}: {legs}"]
-    in_legs = {j for leg in creature.legs for j in leg.joints}
-    loose = [name for j, name in enumerate(names) if j not in in_legs]
+    loose = [names[j] for j in np.flatnonzero(creature.leg_of_joint < 0)]
     if loose:
         lines.append(f"joints in no leg, each with its own parameters: {', '.join(loose)}")
     if genome_map.reference_leg is not None:
@@ -42,9 +41,8 @@ def describe_legs(cfg: Config, creature: Creature, genome_map: GenomeMap,
         copied = (f"{genome_map.reference_leg} is learned and copied to "
                   f"{', '.join(genome_map.copied_legs)}")
         if cfg.sharing.mode == "per_joint":  # the mirrored prior
-            copied = (f"the search starts mirrored ({copied}); from generation "
-                      f"{switch} each copied joint also searches its "
-                      "own deviation (sharing.prior=mirrored)")
+            copied = (f"the search starts mirrored ({copied}); from generation {switch} each "
+                      "copied joint also searches its own deviation (sharing.prior=mirrored)")
         if own:
             copied += f"; with their own parameters (another number of joints): {', '.join(own)}"
         lines.append(copied)

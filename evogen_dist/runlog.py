@@ -26,7 +26,7 @@ import socket
 import struct
 import time
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -183,7 +183,7 @@ class RunWriter:
     """
 
     def __init__(self, file: h5py.File, path: Path, header: RunHeader, n_generations: int,
-                 best: Best | None, durable: bool) -> None:
+                 best: Best | None, durable: bool, lock: int) -> None:
         self._file = file
         self._fd: int = file.id.get_vfd_handle()
         self.path = path
@@ -198,7 +198,7 @@ class RunWriter:
         self._durable = durable
         self._status = "running"
         self._failed: BaseException | None = None  # a write failed: nothing more is written
-        self._lock: int | None = None
+        self._lock: int | None = lock  # the writer lock's fd (_lock), until close
 
     @classmethod
     def create(
@@ -215,15 +215,9 @@ class RunWriter:
         if path.exists() and not overwrite:
             raise RunLogError(f"{path}: {_EXISTS}")
         _check_header(header)
-        lock = _lock(path)
-        try:
-            if path.exists():  # a live writer elsewhere that the lock cannot see
-                _refuse_a_live_run(path)
-            return cls._build(path, header, None, replace=overwrite, durable=durable,
-                              lock=lock)
-        except BaseException:
-            _unlock(path, lock)
-            raise
+        # under the lock: a live writer elsewhere that the lock cannot see
+        return cls._build(path, header, None, replace=overwrite, durable=durable,
+                          check=lambda: path.exists() and _refuse_a_live_run(path))
 
     @classmethod
     def resume(
@@ -238,17 +232,27 @@ class RunWriter:
         """
         path = Path(path)
         run = open_run(path)
+        return cls._build(path, run.header, run, replace=True, durable=durable,
+                          check=lambda: _wait_for_writer_exit(run)), run
+
+    @classmethod
+    def _build(
+        cls, path: Path, header: RunHeader, previous: Run | None, *, replace: bool,
+        durable: bool, check: Callable[[], object],
+    ) -> RunWriter:
+        """Take the writer lock, run `check` (raises to refuse), and write the file under a
+        temporary name; the lock stays with the writer, or is released on any failure."""
         lock = _lock(path)
         try:
-            _wait_for_writer_exit(run)
-            return cls._build(path, run.header, run, replace=True, durable=durable,
-                              lock=lock), run
+            check()
+            return cls._write_new(path, header, previous, replace=replace, durable=durable,
+                                  lock=lock)
         except BaseException:
             _unlock(path, lock)
             raise
 
     @classmethod
-    def _build(
+    def _write_new(
         cls, path: Path, header: RunHeader, previous: Run | None, *, replace: bool,
         durable: bool, lock: int,
     ) -> RunWriter:
@@ -261,8 +265,7 @@ class RunWriter:
             _write_layout(file, header)
             n, best = (0, None) if previous is None else _copy_run(file, previous)
             file.swmr_mode = True
-            writer = cls(file, path, header, n, best, durable)
-            writer._lock = lock
+            writer = cls(file, path, header, n, best, durable, lock)
             writer._flush()
             if replace:
                 os.replace(tmp, path)

@@ -27,6 +27,17 @@ def run_cli(args: list[str], ranks: int | None = None, timeout: float = 300,
                           cwd=cwd, env={**os.environ, **(env or {})})
 
 
+def uninterrupted_run(tmp_path_factory, budget: list[str]):
+    """`evogen-dist BUDGET` under mpirun -n 2 from start to end: the reference that
+    interrupted and resumed runs must equal bitwise (a runlog.Run snapshot)."""
+    from evogen_dist.runlog import open_run
+
+    path = tmp_path_factory.mktemp("reference") / "ref.h5"
+    proc = run_cli([*budget, f"run.path={path}"], ranks=2)
+    assert proc.returncode == 0, proc.stderr
+    return open_run(path)
+
+
 def wait_for_generations(path: Path, n: int, proc: subprocess.Popen,
                          timeout: float = 120) -> None:
     """Wait until the run file at `path` holds `n` complete generations, while `proc` (the

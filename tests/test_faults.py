@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import command, run_cli, wait_for_generations
+from conftest import command, run_cli, uninterrupted_run, wait_for_generations
 from evogen_dist.runlog import RunLogWriteError, lock_path, open_run
 
 pytestmark = pytest.mark.integration  # real mpirun jobs, a real tmpfs
@@ -28,11 +28,8 @@ BUDGET = ["optimizer.popsize=24", "optimizer.max_generations=120", "sim.duration
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The uninterrupted run: genomes and costs."""
-    path = tmp_path_factory.mktemp("reference") / "ref.h5"
-    proc = run_cli([*BUDGET, f"run.path={path}"], ranks=2)
-    assert proc.returncode == 0, proc.stderr
-    with open_run(path) as run:
-        return run.genomes.copy(), run.costs.copy()
+    run = uninterrupted_run(tmp_path_factory, BUDGET)
+    return run.genomes, run.costs
 
 
 def assert_same_as(reference, path: Path) -> None:

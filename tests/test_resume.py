@@ -13,7 +13,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import command, run_cli, wait_for_generations
+from conftest import command, run_cli, uninterrupted_run, wait_for_generations
 from evogen_dist.runlog import open_run
 
 pytestmark = pytest.mark.integration  # real mpirun / SLURM / subprocess jobs
@@ -23,12 +23,9 @@ BUDGET = ["optimizer.popsize=6", "optimizer.max_generations=8", "sim.duration=0.
 
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
-    path = tmp_path_factory.mktemp("reference") / "ref.h5"
-    proc = run_cli([*BUDGET, f"run.path={path}"], ranks=2)
-    assert proc.returncode == 0, proc.stderr
-    with open_run(path) as run:
-        return (run.genomes.copy(), run.costs.copy(), run.terms.copy(), run.best.genome.copy(),
-                run.header.genome_names, run.gait)
+    run = uninterrupted_run(tmp_path_factory, BUDGET)
+    return (run.genomes, run.costs, run.terms, run.best.genome, run.header.genome_names,
+            run.gait)
 
 
 def start(path, extra=()):

@@ -7,7 +7,7 @@ import os
 
 import mujoco
 
-from evogen_dist.config import ConfigError, CreatureConfig
+from evogen_dist.config import ConfigError, CreatureConfig, creature_label
 from evogen_dist.creatures.records import FREE, HINGE, Draft, compile_spec, mujoco_message
 
 
@@ -39,8 +39,8 @@ def load_mjcf(cfg: CreatureConfig) -> Draft:
     for element in [*spec.actuators, *spec.sensors, *spec.keys]:
         spec.delete(element)
     legs = _legs_from_config(cfg, hinges) if cfg.legs else _legs_from_tree(root)
-    name = os.path.splitext(os.path.basename(path))[0]
-    return Draft(name, spec, root, hinges, legs, {}, home, [], assets, label)
+    return Draft(creature_label(cfg.name, path), spec, root, hinges, legs, {}, home, [], assets,
+                 label)
 
 
 def _gather_assets(spec: mujoco.MjSpec, label: str) -> dict[str, bytes]:
