@@ -139,7 +139,7 @@ def _leg_table(model: mujoco.MjModel, cfg: Config, root: int, joints: NDArray[np
 
 def genome_map(run: Run, cfg: Config, body: Body) -> GenomeMap:
     """The run's genome layout, rebuilt from the file, checked against the logged best."""
-    gmap = build_genome_map(body, cfg.sharing)
+    gmap = build_genome_map(body, cfg.sharing, cfg.feedback)
     if gmap.names != tuple(run.header.genome_names):
         raise AnalysisError(f"{run.path}: cannot rebuild the genome layout from the file "
                             f"({gmap.size} entries, the run logged "

@@ -4,6 +4,8 @@
     evogen-analyze figures RUN.h5 -o DIR [--format png,pdf] [--only NAME,...]
     evogen-analyze compare SWEEP_DIR | RUN.h5 ... [-o DIR] [--by KEY,...]
     evogen-analyze test RUN.h5 [--seconds 60] [--generation G --index I] [thresholds] [--json]
+                             [--heading DEG@T,...]
+    evogen-analyze robust RUN.h5 --seed S [--starts 10] [--push 0.5] [-o paths.png] [--json]
     evogen-analyze video RUN.h5 [-o gait.mp4] [--gif] [--filmstrip strip.png] [--seconds S]
     evogen-analyze view RUN.h5
     evogen-analyze watch RUN.h5 [--interval 5] [--once]
@@ -55,6 +57,22 @@ def _float_above(low: float, *, inclusive: bool):
 
 _positive_float = _float_above(0.0, inclusive=False)
 _non_negative_float = _float_above(0.0, inclusive=True)
+
+
+def _heading_schedule(text: str) -> tuple[tuple[float, float], ...]:
+    """An argparse type: `DEG@T,...` -> ((T s, DEG in rad), ...), sorted by time."""
+    schedule = []
+    for item in text.split(","):
+        deg, sep, at = item.partition("@")
+        try:
+            value, time = float(deg), float(at)
+        except ValueError:
+            value = time = math.nan
+        if not (sep and math.isfinite(value) and math.isfinite(time) and time >= 0):
+            raise argparse.ArgumentTypeError(
+                f"expected DEG@T with T >= 0 s, such as 90@20, got {item!r}")
+        schedule.append((time, math.radians(value)))
+    return tuple(sorted(schedule))
 
 
 def _positive_int(text: str) -> int:
@@ -121,8 +139,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--allow-fall", action="store_true", help="a fall does not fail the test")
     p.add_argument("--early-stop", action=argparse.BooleanOptionalAction, default=None,
                    help="stop at a fall (default: as the run's sim.early_stop)")
+    p.add_argument("--heading", type=_heading_schedule, default=(), metavar="DEG@T,...",
+                   help="command headings (feedback.law=reflex): e.g. 90@20 turns to +90 deg "
+                        "(left) at t = 20 s; judged by reaching each within 10 deg in 10 s "
+                        "and holding it")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("robust", help="the 60 s test from K random starts and with pushes")
+    p.add_argument("run", metavar="RUN.h5")
+    _candidate_options(p)
+    p.add_argument("--seed", type=int, required=True,
+                   help="seed of the random starts (not the run's sim.perturbation_seed)")
+    p.add_argument("--starts", type=_positive_int, default=10, help="random starts (10)")
+    p.add_argument("--scale", type=_positive_float, default=0.3,
+                   help="std of the start hinge velocities, rad/s (0.3)")
+    p.add_argument("--push", type=_non_negative_float, default=0.5,
+                   help="sideways push, m/s of root velocity, left and right (0.5)")
+    p.add_argument("--push-at", type=_non_negative_float, default=10.0,
+                   help="time of the push, s (10)")
+    p.add_argument("--seconds", "-s", type=_positive_float, default=None,
+                   help="replay duration in s (default: the run's validation.seconds, 60)")
+    p.add_argument("-o", "--out", metavar="FILE", help="figure of the paths (.png or .pdf)")
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
 
     p = sub.add_parser("video", help="render the gait offscreen: mp4, gif, filmstrip")
     p.add_argument("run", metavar="RUN.h5")
@@ -143,6 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "camera following the creature)")
     p.add_argument("--quality", choices=("fast", "high"), default="fast",
                    help="fast: no shadows, reflections, multisampling (~4x faster on CPU)")
+    p.add_argument("--heading", type=_heading_schedule, default=(), metavar="DEG@T,...",
+                   help="steer (feedback.law=reflex), as in test --heading, and draw the path")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = sub.add_parser("view", help="MuJoCo's interactive viewer (needs a display)")
@@ -214,9 +255,29 @@ def _test(args: argparse.Namespace) -> int:
                        max_drift_ratio=args.max_drift_ratio, max_yaw_deg=args.max_yaw_deg,
                        allow_fall=args.allow_fall, max_cot=args.max_cot)
     result = replay.run_test(run, cand, seconds=args.seconds, limits=limits,
-                             early_stop=args.early_stop, progress=not args.no_progress)
+                             early_stop=args.early_stop, progress=not args.no_progress,
+                             schedule=args.heading)
     print(json.dumps(result.as_dict(), indent=2) if args.json else replay.format_test(result))
     return EXIT_OK if result.passed else EXIT_FAIL
+
+
+def _robust(args: argparse.Namespace) -> int:
+    from evogen_dist.analysis import robust, runs
+
+    if args.out and Path(args.out).suffix.lower() not in (".png", ".pdf"):
+        raise UsageError(f"-o: expected a .png or .pdf file, got {args.out!r}")
+    run = runs.load(args.run)
+    cand = runs.candidate(run, args.generation, args.index)
+    kept: list = []
+    report = robust.robustness(run, cand, seed=args.seed, starts=args.starts,
+                               scale=args.scale, push_speed=args.push,
+                               push_at=args.push_at, seconds=args.seconds, keep=kept)
+    print(json.dumps(report.as_dict(), indent=2) if args.json
+          else robust.format_robustness(report))
+    if args.out:
+        for path in robust.robustness_figure(report, kept, Path(args.out)):
+            print(path, file=sys.stderr)
+    return EXIT_OK if report.pass_rate == 1.0 else EXIT_FAIL
 
 
 def _video(args: argparse.Namespace) -> int:
@@ -244,7 +305,8 @@ def _video(args: argparse.Namespace) -> int:
                             filmstrip=Path(args.filmstrip) if args.filmstrip else None,
                             seconds=args.seconds, fps=args.fps, width=args.width,
                             height=args.height, camera=args.camera, quality=args.quality,
-                            n_frames=args.frames, progress=not args.no_progress)
+                            n_frames=args.frames, progress=not args.no_progress,
+                            schedule=args.heading)
     for path in written:
         print(path)
     return EXIT_OK
@@ -268,6 +330,7 @@ def _watch(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"summary": _summary, "figures": _figures, "compare": _compare, "test": _test,
+            "robust": _robust,
             "video": _video, "view": _view, "watch": _watch}
 
 

@@ -95,6 +95,11 @@ def video_indices(seconds: float, fps: int, timestep: float, n_states: int
     return times, np.minimum(np.round(times / timestep).astype(int), n_states - 1)
 
 
+TRAIL_SPACING_S = 0.25  # s between the points of a drawn path
+TRAIL_WIDTH = 0.01  # m, the path's radius, and its height above the floor
+TRAIL_RGBA = np.array([0.95, 0.1, 0.6, 1.0], dtype=np.float32)  # magenta: no creature's colour
+
+
 class FrameRenderer:
     """Renders full physics states of one model from a camera following the creature."""
 
@@ -139,13 +144,31 @@ class FrameRenderer:
         cam.azimuth, cam.elevation = 120.0, -20.0
         return cam
 
-    def frame(self, state: NDArray[np.float64]) -> NDArray[np.uint8]:
-        """(height, width, 3) RGB image of a full physics state (nstate,)."""
+    def frame(self, state: NDArray[np.float64], trail: NDArray[np.float64] | None = None
+              ) -> NDArray[np.uint8]:
+        """(height, width, 3) RGB image of a full physics state (nstate,), with the path
+        trail (N, 3) (world points, m) drawn on the floor if given."""
         mujoco = self._mujoco
         mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         mujoco.mj_forward(self.model, self.data)
         self.renderer.update_scene(self.data, camera=self.camera)
+        if trail is not None:
+            self._draw_trail(trail)
         return self.renderer.render()
+
+    def _draw_trail(self, points: NDArray[np.float64]) -> None:
+        """Thin capsules joining points (N, 3) just above the floor, as many as fit."""
+        mujoco, scene = self._mujoco, self.renderer.scene
+        lifted = points.copy()
+        lifted[:, 2] = TRAIL_WIDTH
+        for a, b in zip(lifted[:-1], lifted[1:]):
+            if scene.ngeom >= scene.maxgeom:
+                break
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
+                                np.zeros(9), TRAIL_RGBA)
+            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, TRAIL_WIDTH, a, b)
+            scene.ngeom += 1
 
     def close(self) -> None:
         self.renderer.close()
@@ -157,9 +180,11 @@ def _one_line(exc: BaseException) -> str:
 
 def render(run, cand, *, video: Path | None, filmstrip: Path | None, seconds: float | None,
            fps: int = 30, width: int = 640, height: int = 360, camera: str | None = None,
-           quality: str = "fast", n_frames: int = 6, progress: bool = True) -> list[Path]:
+           quality: str = "fast", n_frames: int = 6, progress: bool = True,
+           schedule: tuple[tuple[float, float], ...] = ()) -> list[Path]:
     """Replay `cand` for `seconds` (default: the learning episode) without stopping at a
-    fall, and write the video (.mp4 or .gif) and/or the filmstrip image."""
+    fall, and write the video (.mp4 or .gif) and/or the filmstrip image. With a heading
+    schedule (feedback.law=reflex) the creature is steered and its path drawn behind it."""
     from tqdm import tqdm
 
     from evogen_dist.analysis.body import body_of
@@ -175,21 +200,28 @@ def render(run, cand, *, video: Path | None, filmstrip: Path | None, seconds: fl
     written: list[Path] = []
     try:
         rep = replay(run, cand, seconds=seconds, early_stop=False, progress=progress, cfg=cfg,
-                     body=body)
+                     body=body, schedule=schedule)
+        root = 1 + body.root_qposadr
+        path = rep.states[:, root:root + 3]
+        every = max(1, round(TRAIL_SPACING_S / rep.timestep))
+
+        def trail(i: int) -> NDArray[np.float64] | None:
+            return np.vstack([path[:i + 1:every], path[i:i + 1]]) if schedule else None
+
         if rep.episode.diverged:
             print(f"evogen-analyze: warning: the simulation diverged at "
                   f"{rep.episode.simulated:.2f} s; the last frames repeat the last finite state",
                   file=sys.stderr)
         if video is not None:
             times, indices = video_indices(seconds, fps, rep.timestep, len(rep.states))
-            frames = (renderer.frame(rep.states[i]) for i in
+            frames = (renderer.frame(rep.states[i], trail(i)) for i in
                       tqdm(indices, desc="video", unit="frame", leave=False,
                            disable=not progress))
             write_video(video, frames, fps=fps)
             written.append(video)
         if filmstrip is not None:
             times, indices = frame_indices(n_frames, seconds, rep.timestep, len(rep.states))
-            images = [renderer.frame(rep.states[i]) for i in indices]
+            images = [renderer.frame(rep.states[i], trail(i)) for i in indices]
             x = rep.states[indices, 1 + body.root_qposadr] - rep.states[0, 1 + body.root_qposadr]
             labels = [f"t = {t:.2f} s, x = {dx:+.2f} m" for t, dx in zip(times, x, strict=True)]
             write_filmstrip(filmstrip, images, labels,

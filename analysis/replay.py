@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,11 +22,13 @@ from numpy.typing import NDArray
 from evogen_dist import signals
 from evogen_dist.config import Config, SignalConfig
 from evogen_dist.evaluate import build_simulator
+from evogen_dist.feedback import Reflex, padded_steps, run_closed_loop
 from evogen_dist.judge import Limits, judge
-from evogen_dist.rollout import Episode
+from evogen_dist.rollout import Episode, yaw
 from evogen_dist.runlog import Run
 
-from evogen_dist.analysis.body import Body, body_of, joint_params as genome_joint_params
+from evogen_dist.analysis.body import Body, body_of, genome_map
+from evogen_dist.analysis.body import joint_params as genome_joint_params
 from evogen_dist.analysis.runs import AnalysisError, Candidate, config
 
 
@@ -48,18 +51,26 @@ class Replay:
     ctrl: NDArray[np.float64]  # (T, nu) the planned targets
     body: Body
     timestep: float
+    period: float  # s, the gait's period (signals.gait_period)
 
 
 def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None = None,
-           progress: bool = True, cfg: Config | None = None, body: Body | None = None
-           ) -> Replay:
-    """Replay `cand` for `seconds` (s) from the logged start state; early_stop defaults to
-    the run's sim.early_stop (stop once fallen, at the end of that check interval)."""
+           progress: bool = True, cfg: Config | None = None, body: Body | None = None,
+           start: NDArray[np.float64] | None = None, kicks: dict[int, NDArray] | None = None,
+           schedule: tuple[tuple[float, float], ...] = ()) -> Replay:
+    """Replay `cand` for `seconds` (s) from the logged start state (or `start`, a state);
+    early_stop defaults to the run's sim.early_stop (stop once fallen, at the end of that
+    check interval). kicks: {step: (nv,) qvel change}, pushes (feedback.push_kicks); schedule:
+    the commanded heading over time ((t s, psi rad), ...), under feedback.law=reflex."""
     from tqdm import tqdm
 
     if not (math.isfinite(seconds) and seconds > 0):
         raise AnalysisError(f"--seconds: expected a duration > 0 s, got {seconds}")
     cfg = cfg or config(run)
+    if schedule and cfg.feedback.law != "reflex":
+        raise AnalysisError(f"--heading: {run.path} has an open-loop gait "
+                            f"(feedback.law={cfg.feedback.law}); only feedback.law=reflex "
+                            "gaits can be steered")
     body = body or body_of(run, cfg)
     params = cand.joint_params
     if params is None:
@@ -71,15 +82,41 @@ def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None
     sim = build_simulator(cfg, body.model, root_qposadr=body.root_qposadr,
                           standing_height=body.standing_height, early_stop=early_stop,
                           work=True)
-    start = sim.initial_state(run.header.init_qpos, run.header.init_qvel)
+    if start is None:
+        start = sim.initial_state(run.header.init_qpos, run.header.init_qvel)
     states = np.empty((n_steps + 1, sim.nstate))
     states[0] = start
+    period = signals.gait_period(params)
     with tqdm(total=n_steps, unit="step", unit_scale=True, desc="replay", leave=False,
               disable=not progress) as bar:
-        episode = sim.run(start, ctrl, states=states[1:], period=signals.gait_period(params),
-                          progress=bar.update)
+        if cfg.feedback.law == "reflex":
+            reflex = reflex_of(run, cfg, body)
+            t = np.arange(padded_steps(n_steps, reflex.tick)) * dt
+            signal = signals.evaluate(params[:, :4], t, cfg.signal)[None]
+            gains = genome_map(run, cfg, body).to_gains(cand.genome)[None]
+            episode = run_closed_loop(
+                sim, reflex, signal, gains, start[None], np.array([n_steps]), np.zeros(1),
+                schedules=[schedule] if schedule else None, kicks=kicks,
+                periods=np.array([period]), states=states[None, 1:],
+                progress=bar.update)[0][0]
+        else:
+            episode = sim.run(start, ctrl, states=states[1:], period=period,
+                              kicks=kicks, progress=bar.update)
     done = round(episode.simulated / dt)
-    return Replay(episode, states[:done + 1], ctrl, body, dt)
+    return Replay(episode, states[:done + 1], ctrl, body, dt, float(period))
+
+
+def reflex_of(run: Run, cfg: Config, body: Body) -> Reflex:
+    """The run's reflex law (feedback.py) from the file: its legs, start pose and ranges."""
+    if not np.array_equal(body.actuator_joint, np.arange(len(body.joint_names))):
+        raise AnalysisError(f"{run.path}: feedback.law=reflex expects actuator i to drive "
+                            "joint i")
+    qposadr = body.model.jnt_qposadr[[body.model.joint(n).id for n in body.joint_names]]
+    creature = SimpleNamespace(
+        joint_names=body.joint_names, legs=body.legs, center=run.header.init_qpos[qposadr],
+        joint_range=body.ctrl_range, init_qpos=run.header.init_qpos,
+        root_qposadr=body.root_qposadr, standing_height=body.standing_height)
+    return Reflex.of(creature, body.model, cfg.feedback)
 
 
 # -- the test ---------------------------------------------------------------------------------
@@ -117,6 +154,7 @@ class GaitReport:
     learning_s: float  # the learning episode's duration
     checks: dict[str, bool] = field(default_factory=dict)
     limits: dict[str, float | bool | None] = field(default_factory=dict)
+    steering: list[dict] = field(default_factory=list)  # one per commanded heading
 
     @property
     def passed(self) -> bool:
@@ -126,17 +164,59 @@ class GaitReport:
         return {**asdict(self), "passed": self.passed}
 
 
+STEER_TOLERANCE_DEG = 10.0  # a commanded heading is reached within this ...
+STEER_WITHIN_S = 10.0  # ... this long after the command, and held to within it after
+
+
+def steering(rep: Replay, schedule: tuple[tuple[float, float], ...]) -> list[dict]:
+    """Per command (t s, psi rad) of a replay under that schedule: when the gait's heading
+    came within STEER_TOLERANCE_DEG of psi, and the largest error after that until the next
+    command or the end (degrees). The gait's heading is the root's yaw change from the start
+    averaged over the last gait period (a trailing mean): the twist within a stride is not a
+    change of course."""
+    root = 1 + rep.body.root_qposadr
+    turned = np.unwrap(yaw(rep.states[:, root + 3:root + 7]))
+    turned -= turned[0]
+    window = max(1, round(rep.period / rep.timestep))
+    sums = np.concatenate([[0.0], np.cumsum(turned)])
+    count = np.minimum(np.arange(1, len(turned) + 1), window)
+    turned = (sums[1:] - sums[np.arange(1, len(turned) + 1) - count]) / count
+    t = np.arange(len(turned)) * rep.timestep
+    out = []
+    for k, (at, psi) in enumerate(schedule):
+        until = schedule[k + 1][0] if k + 1 < len(schedule) else math.inf
+        window = (t >= at) & (t < until)
+        error = np.degrees(np.abs(turned - psi))
+        inside = np.flatnonzero(window & (error <= STEER_TOLERANCE_DEG))
+        reached = float(t[inside[0]]) if inside.size else None
+        held = (float(error[(t >= reached) & window].max()) if reached is not None else None)
+        ok = (reached is not None and reached - at <= STEER_WITHIN_S
+              and held <= STEER_TOLERANCE_DEG)
+        out.append({"command_deg": math.degrees(psi), "at_s": at, "reached_at_s": reached,
+                    "largest_error_after_deg": held, "passed": bool(ok)})
+    return out
+
+
 def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
              limits: Limits | None = None, early_stop: bool | None = None,
-             progress: bool = True) -> GaitReport:
+             progress: bool = True, schedule: tuple[tuple[float, float], ...] = ()
+             ) -> GaitReport:
     """Replay `cand` for `seconds` (default: the run's validation.seconds) and judge it
-    (judge.py) by `limits` (default: the run's validation limits)."""
+    (judge.py) by `limits` (default: the run's validation limits). With a heading schedule
+    ((t s, psi rad), ...; feedback.law=reflex) it is a steering test instead: no fall, and
+    each heading reached and held (`steering`); drift, heading and speed are reported only."""
     cfg = config(run)
     limits = limits or Limits.of(cfg.validation)
     rep = replay(run, cand, seconds=seconds or cfg.validation.seconds, early_stop=early_stop,
-                 progress=progress, cfg=cfg)
+                 progress=progress, cfg=cfg, schedule=schedule)
     ep, body = rep.episode, rep.body
     verdict = judge(ep, body_length=body.body_length, mass=body.mass, limits=limits)
+    checks, steer = verdict.checks, []
+    if schedule:
+        steer = steering(rep, schedule)
+        checks = {"no divergence": checks["no divergence"], "no fall": checks["no fall"],
+                  **{f"steer to {c['command_deg']:+.0f} deg at {c['at_s']:g} s": c["passed"]
+                     for c in steer}}
     if ep.diverged:
         yaw_change = turn_rate = None
     else:  # until the end: the heading of a fallen body is meaningless
@@ -154,7 +234,7 @@ def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
         fall_time_s=ep.fall_time if ep.fell else None, diverged=ep.diverged,
         max_height_m=ep.max_height, work_j=ep.work, mass_kg=body.mass,
         cost_of_transport=verdict.cost_of_transport, logged_distance_m=cand.distance,
-        learning_s=run.header.duration, checks=verdict.checks, limits=asdict(limits))
+        learning_s=run.header.duration, checks=checks, limits=asdict(limits), steering=steer)
 
 
 def format_test(result: GaitReport) -> str:
@@ -194,6 +274,12 @@ def format_test(result: GaitReport) -> str:
         "heading": f"largest |yaw change| <= {lim['max_yaw_deg']:g} deg",
         "cost of transport": f"<= {lim['max_cot']}",
     }
+    for c in r.steering:
+        name = f"steer to {c['command_deg']:+.0f} deg at {c['at_s']:g} s"
+        limits[name] = (f"within {STEER_TOLERANCE_DEG:g} deg in {STEER_WITHIN_S:g} s: "
+                        + ("never reached" if c["reached_at_s"] is None else
+                           f"at {c['reached_at_s']:.1f} s, then within "
+                           f"{c['largest_error_after_deg']:.1f} deg"))
     for name, ok in r.checks.items():
         lines.append(f"  {'pass' if ok else 'FAIL'}  {name:18s} {limits[name]}")
     lines.append("PASS" if r.passed else "FAIL")

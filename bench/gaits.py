@@ -40,31 +40,52 @@ def row_label(creature: str) -> str:
     return Path(creature).name if creature.endswith(".xml") else creature
 
 
+def run_file(folder: Path, creature: str, sharing: str, seed: int, extra: list[str]) -> Path:
+    """The row's run file: named by creature, sharing, seed and the --set overrides."""
+    sets = "".join(f"-{o.replace('=', '_')}" for o in extra if not o.startswith("optimizer."))
+    return folder / f"{Path(row_label(creature)).stem}-{sharing}-seed{seed}{sets}.h5"
+
+
 def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
-                   extra: list[str]) -> dict:
+                   extra: list[str], reuse: bool = False) -> dict:
     """One run and its 60 s test: the test's JSON plus learning wall time (s). `creature` is
-    a built-in's name or an MJCF file."""
-    label = row_label(creature)
-    path = folder / f"{Path(label).stem}-{sharing}-seed{seed}.h5"
-    started = time.perf_counter()
-    learn = subprocess.run(
-        [str(BIN / "mpirun"), "-n", "2", str(BIN / "evogen-dist"), *creature_overrides(creature),
-         f"sharing={sharing}", f"seed={seed}", f"run.path={path}", *extra],
-        capture_output=True, text=True, cwd=folder)
-    learn_s = time.perf_counter() - started
-    row = {"creature": label, "sharing": sharing, "seed": seed, "learn_s": learn_s}
-    if learn.returncode != 0:
-        return {**row, **FAILED, "error": f"evogen-dist exited {learn.returncode}: "
-                f"{learn.stderr.strip()[-300:]}"}
+    a built-in's name or an MJCF file. reuse: a finished run file of the same name in
+    `folder` is tested instead of learning again (its learning time is the one it logged)."""
+    path = run_file(folder, creature, sharing, seed, extra)
+    row = {"creature": row_label(creature), "sharing": sharing, "seed": seed}
+    if reuse and path.exists():
+        from evogen_dist.runlog import open_run
+
+        with open_run(path) as run:
+            row["learn_s"] = float(run.elapsed_s[-1])
+    else:
+        started = time.perf_counter()
+        learn = subprocess.run(
+            [str(BIN / "mpirun"), "-n", "2", str(BIN / "evogen-dist"),
+             *creature_overrides(creature), f"sharing={sharing}", f"seed={seed}",
+             f"run.path={path}", "run.overwrite=true", *extra],
+            capture_output=True, text=True, cwd=folder)
+        row["learn_s"] = time.perf_counter() - started
+        if learn.returncode != 0:
+            return {**row, **FAILED, "error": f"evogen-dist exited {learn.returncode}: "
+                    f"{learn.stderr.strip()[-300:]}"}
     test = subprocess.run([str(BIN / "evogen-analyze"), "test", str(path), "--seconds", "60",
                            "--json", "--no-progress"], capture_output=True, text=True)
     if test.returncode not in (0, 1):
         return {**row, **FAILED, "error": f"evogen-analyze test exited {test.returncode}: "
                 f"{test.stderr.strip()[-300:]}"}
     report = json.loads(test.stdout)
-    return {**row, **{k: report[k] for k in REPORT_KEYS}}
+    robust = subprocess.run([str(BIN / "evogen-analyze"), "robust", str(path), "--seed",
+                             str(ROBUST_SEED), "--json"], capture_output=True, text=True)
+    if robust.returncode not in (0, 1):
+        return {**row, **FAILED, "error": f"evogen-analyze robust exited {robust.returncode}: "
+                f"{robust.stderr.strip()[-300:]}"}
+    replays = json.loads(robust.stdout)
+    return {**row, **{k: report[k] for k in REPORT_KEYS},
+            "robust_passed": replays["passed"], "robust_total": replays["replays_total"]}
 
 
+ROBUST_SEED = 101  # `evogen-analyze robust --seed`: starts no run learned on
 REPORT_KEYS = ("speed_bl_s", "speed_m_s", "fell", "fall_time_s", "drift_ratio",
                "max_abs_yaw_deg", "cost_of_transport", "passed", "checks")
 # A run that did not finish: a failing row with nothing measured, and the error kept.
@@ -87,14 +108,32 @@ def provenance(rows: list[dict]) -> str:
     return ", then ".join(f"`{command}` on {date}" for command, date in made)
 
 
+def variant(row: dict) -> str:
+    """The row's --set overrides ("" for the defaults; rows made before had none)."""
+    return " ".join(row.get("settings", []))
+
+
+def robust_share(group: list[dict]) -> str:
+    """The robustness replays passing over a group's runs ("-" for rows made before)."""
+    measured = [r for r in group if r.get("robust_total")]
+    if not measured:
+        return "-"
+    return (f"{sum(r['robust_passed'] for r in measured)}/"
+            f"{sum(r['robust_total'] for r in measured)}")
+
+
 def table(rows: list[dict]) -> str:
     """Markdown: one line per creature x sharing, means over seeds."""
-    lines = ["| creature | sharing | seeds passing | speed (BL/s) | falls in 60 s | drift ratio "
-             "| largest yaw (deg) | cost of transport | time to learn (s) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    groups: dict[tuple[str, str], list[dict]] = {}
-    for row in sorted(rows, key=lambda r: (r["creature"], r["sharing"], r["seed"])):
-        groups.setdefault((row["creature"], row["sharing"]), []).append(row)
+    lines = ["| creature | sharing | seeds passing | robustness replays passing | speed (BL/s) "
+             "| falls in 60 s | drift ratio | largest yaw (deg) | cost of transport "
+             "| time to learn (s) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    groups: dict[tuple[str, str, str], list[dict]] = {}
+    for row in sorted(rows, key=lambda r: (r["creature"], r["sharing"], variant(r), r["seed"])):
+        groups.setdefault((row["creature"], row["sharing"], variant(row)), []).append(row)
+    if any(v for _, _, v in groups):  # rows of other settings: a column says which
+        lines[0] = lines[0].replace("| sharing |", "| sharing | settings |")
+        lines[1] += " --- |"
 
     def mean_sd(values: list[float | None], digits: int = 2) -> str:
         values = [v for v in values if v is not None]  # no drift ratio without progress
@@ -104,13 +143,14 @@ def table(rows: list[dict]) -> str:
             return f"{values[0]:.{digits}f}"
         return f"{statistics.mean(values):.{digits}f} ± {statistics.stdev(values):.{digits}f}"
 
-    for (creature, sharing), group in groups.items():
+    for (creature, sharing, settings), group in groups.items():
+        shown = f" {settings or 'defaults'} |" if any(v for _, _, v in groups) else ""
         passing = [str(r["seed"]) for r in group if r["passed"]]
         errors = [str(r["seed"]) for r in group if r.get("error")]
         error_note = f"; error: {', '.join(errors)}" if errors else ""
         lines.append(
-            f"| {creature} | {sharing} | {len(passing)}/{len(group)} "
-            f"({', '.join(passing) or 'none'}{error_note}) | "
+            f"| {creature} | {sharing} |{shown} {len(passing)}/{len(group)} "
+            f"({', '.join(passing) or 'none'}{error_note}) | {robust_share(group)} | "
             f"{mean_sd([r['speed_bl_s'] for r in group])} | "
             f"{sum(r['fell'] for r in group)} | {mean_sd([r['drift_ratio'] for r in group])} | "
             f"{mean_sd([r['max_abs_yaw_deg'] for r in group], 0)} | "
@@ -134,11 +174,15 @@ def write_readme(rows: list[dict], extra: list[str], section: str) -> None:
     text = readme.read_text()
     start, end = f"<!-- {marker}:start -->", f"<!-- {marker}:end -->"
     budget = " ".join(extra) if extra else "the defaults"
+    robust_note = (f", and `evogen-analyze robust RUN.h5 --seed {ROBUST_SEED}` (the same test "
+                   "from 10 random starts and with a 0.5 m/s push to each side)"
+                   if any(r.get("robust_total") for r in rows) else "")
     block = (
         f"{start}\n## {heading}\n\n"
         f"Each row: {how} ({budget}) on a 2-core machine, then `evogen-analyze test RUN.h5 "
         f"--seconds 60` of the run's gait (pass: no fall, at least 1 body length/s, sideways "
-        f"drift <= 0.25 of the distance, yaw within 45°). Means ± std over seeds; made by "
+        f"drift <= 0.25 of the distance, yaw within 45°){robust_note}. Means ± std over "
+        f"seeds; made by "
         f"{provenance(rows)}."
         f"\n\n{table(rows)}\n{end}")
     if start not in text:
@@ -163,6 +207,9 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1,2,3,4")
     parser.add_argument("--generations", type=int, default=None,
                         help="optimizer.max_generations (default: the config's)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="another evogen-dist override for every run, e.g. "
+                             "feedback.law=reflex (repeatable)")
     parser.add_argument("--out", type=Path, default=None,
                         help="rows JSON (default: bench/results/gaits.json, or gaits_byo.json "
                              "with --section byo)")
@@ -173,6 +220,9 @@ def main() -> None:
                         help="only rewrite README's table from the rows already in --out")
     parser.add_argument("--runs-dir", type=Path, default=None,
                         help="keep the run files here (default: a temporary folder)")
+    parser.add_argument("--reuse", action="store_true",
+                        help="test the finished run files already in --runs-dir instead of "
+                             "learning them again")
     parser.add_argument("--update", action="store_true",
                         help="keep the rows in --out that this grid does not measure again "
                              "(the same overrides only)")
@@ -181,9 +231,13 @@ def main() -> None:
                                         else f"gaits_{args.section}.json")
     command = " ".join(["python bench/gaits.py", *sys.argv[1:]])
     extra = [f"optimizer.max_generations={args.generations}"] if args.generations else []
+    extra += args.set
+    if args.reuse and args.runs_dir is None:
+        raise SystemExit("--reuse: expected --runs-dir, the folder of the run files to test")
     if args.table_only:
         saved = json.loads(out.read_text())
-        write_readme(saved["rows"], saved["overrides"], args.section)
+        if not args.no_readme:
+            write_readme(saved["rows"], saved["overrides"], args.section)
         print(table(saved["rows"]))
         return
     grid = [(c, s, int(k)) for k in args.seeds.split(",")  # seed-major: a cut-short grid
@@ -194,8 +248,8 @@ def main() -> None:
         folder = args.runs_dir or Path(scratch)
         folder.mkdir(parents=True, exist_ok=True)
         for creature, sharing, seed in grid:
-            row = learn_and_test(creature, sharing, seed, folder, extra)
-            rows.append({**row, "made_by": command,
+            row = learn_and_test(creature, sharing, seed, folder, extra, args.reuse)
+            rows.append({**row, "settings": args.set, "made_by": command,
                          "date": datetime.now(timezone.utc).strftime("%Y-%m-%d")})
             save(out, rows, extra)
             error = f"{row['error']}  " if "error" in row else ""

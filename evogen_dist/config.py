@@ -48,6 +48,10 @@ class Aggregate(StrEnum):
     worst, mean = auto(), auto()
 
 
+class FeedbackLaw(StrEnum):
+    open_loop, reflex = auto(), auto()
+
+
 class ConfigError(ValueError):
     """A configuration value is not allowed; the message names the key and what is allowed."""
 
@@ -109,6 +113,42 @@ class SharingConfig:
             "theta": [-math.pi, math.pi],  # rad
             "lambda": [-0.95, 0.95],  # -
             "phase": [-math.pi, math.pi],  # rad, mirrored per-leg offsets
+        }
+    )
+
+
+GAIN_KINDS = ("tilt", "tilt_rate", "heading", "stride")
+"""The reflex law's gains per joint (evogen_dist/feedback.py): on the tilt of the joint's
+attachment point (rad per unit of height error / standing height), its rate (rad s), the
+heading error (rad/rad) and the stride's scaling by the heading error (1/rad)."""
+
+
+@dataclass
+class FeedbackConfig:
+    """Closed-loop control beyond the paper (evogen_dist/feedback.py): open_loop is the
+    paper's; reflex adds learned balance and heading feedback to the servo targets."""
+
+    law: FeedbackLaw = FeedbackLaw.open_loop
+    gains: List[str] = field(default_factory=lambda: list(GAIN_KINDS))  # learned; others 0
+    rate: float = 50.0  # Hz, control ticks (the targets' feedback part is held over a tick)
+    # reflex: the perturbed learning episodes are commanded to turn by +-train_turn_deg
+    # (alternately), so that the heading gains learn to steer; 0: every episode goes straight.
+    train_turn_deg: float = 45.0
+    # reflex: ... and pushed sideways (alternately left and right, over 0.1 s) at
+    # train_push_at s, so that the balance gains learn to recover; 0: no push.
+    train_push_speed: float = 0.5  # m/s of root velocity
+    train_push_at: float = 2.0  # s
+    # The commanded heading the law tracks moves towards each command at most this fast
+    # (a steering wheel, not a step), in training and in replays alike.
+    turn_rate_deg: float = 20.0  # deg/s
+    heading_clip_deg: float = 30.0  # the heading error the law sees is clipped to +-this
+    # Search interval of each gain; the genome's midpoint is a zero gain (the open-loop gait).
+    bounds: Dict[str, List[float]] = field(
+        default_factory=lambda: {
+            "tilt": [-3.0, 3.0],  # rad per unit of (height error / standing height)
+            "tilt_rate": [-0.3, 0.3],  # rad s
+            "heading": [-0.6, 0.6],  # rad per rad of heading error
+            "stride": [-1.0, 1.0],  # per rad of heading error: amplitude x (1 + k e)
         }
     )
 
@@ -220,6 +260,7 @@ class Config:
     creature: CreatureConfig = field(default_factory=CreatureConfig)
     sharing: SharingConfig = field(default_factory=SharingConfig)
     signal: SignalConfig = field(default_factory=SignalConfig)
+    feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
     cost: CostConfig = field(default_factory=CostConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
@@ -351,6 +392,26 @@ def check(cfg: Config) -> Config:
         raise ConfigError(f"sharing.fixed.omega: expected > 0 rad/s, got {sh.fixed['omega']}")
     if sh.mode == "mirrored" and sh.phase == "fixed" and not sh.phase_offsets:
         raise ConfigError("sharing.phase_offsets: required (leg -> rad) with sharing.phase=fixed")
+
+    fb = cfg.feedback
+    _positive("feedback.rate", fb.rate)
+    _positive("feedback.train_turn_deg", fb.train_turn_deg, allow_zero=True)
+    _positive("feedback.heading_clip_deg", fb.heading_clip_deg)
+    _positive("feedback.turn_rate_deg", fb.turn_rate_deg)
+    _positive("feedback.train_push_speed", fb.train_push_speed, allow_zero=True)
+    _positive("feedback.train_push_at", fb.train_push_at, allow_zero=True)
+    for kind in GAIN_KINDS:
+        bounds = fb.bounds.get(kind)
+        if bounds is None or len(bounds) != 2 or not bounds[0] < bounds[1]:
+            raise ConfigError(f"feedback.bounds.{kind}: expected [low, high] with low < high, "
+                              f"got {bounds}")
+    for kind in fb.bounds:
+        _one_of("feedback.bounds", kind, GAIN_KINDS)
+    for kind in fb.gains:
+        _one_of("feedback.gains", kind, GAIN_KINDS)
+    if fb.law == "reflex" and not fb.gains:
+        raise ConfigError("feedback.gains: expected at least one of "
+                          f"{', '.join(GAIN_KINDS)} with feedback.law=reflex, got none")
 
     _positive("signal.beta_max", cfg.signal.beta_max)
     _positive("signal.power", cfg.signal.power)

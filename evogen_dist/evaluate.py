@@ -20,7 +20,8 @@ from evogen_dist import signals
 from evogen_dist.config import Config
 from evogen_dist.cost import TERM_NAMES, aggregate, episode_terms
 from evogen_dist.creatures import Creature
-from evogen_dist.rollout import FallRule, Simulator
+from evogen_dist.feedback import Reflex, padded_steps, push_kicks, run_closed_loop
+from evogen_dist.rollout import Episode, FallRule, Simulator
 from evogen_dist.sharing import GenomeMap, build_genome_map
 
 TARGETS_BATCH = 16  # candidates whose targets are computed together (memory: 16 T nu floats)
@@ -56,11 +57,13 @@ class Evaluation:
 
 @dataclass(frozen=True)
 class EpisodePlan:
-    """One scored episode per candidate: its length and start state."""
+    """One scored episode per candidate: its length, start state and commanded heading."""
 
     n_steps: int
     duration: float  # s
     initial_state: NDArray  # (nstate,)
+    heading: float = 0.0  # rad from the start heading; a turn only under feedback.law=reflex
+    push: float = 0.0  # m/s sideways (+: left) at feedback.train_push_at; reflex only
 
 
 def build_simulator(cfg: Config, model: mujoco.MjModel, *, root_qposadr: int,
@@ -82,8 +85,10 @@ class Evaluator:
     def __init__(self, cfg: Config, creature: Creature) -> None:
         self.cfg = cfg
         self.creature = creature
-        self.genome_map: GenomeMap = build_genome_map(creature, cfg.sharing)
+        self.genome_map: GenomeMap = build_genome_map(creature, cfg.sharing, cfg.feedback)
         self.model = creature.model()
+        self.reflex = (Reflex.of(creature, self.model, cfg.feedback)
+                       if self.genome_map.has_feedback else None)
         dt = self.model.opt.timestep
         self.simulators = [
             build_simulator(cfg, self.model if i == 0 else creature.model(),
@@ -106,11 +111,18 @@ class Evaluator:
             plans.append(EpisodePlan(n, n * dt, nominal))
         rng = np.random.default_rng(sim.perturbation_seed)
         dofs = self.model.jnt_dofadr[self.model.actuator_trnid[:, 0]]
-        for _ in range(sim.perturbations):
+        # Under the reflex law the perturbed episodes are commanded to turn and pushed,
+        # alternately left and right, so that the gains learn to steer and to recover.
+        fb, closed = self.cfg.feedback, self.genome_map.has_feedback
+        turn = math.radians(fb.train_turn_deg) if closed else 0.0
+        push = fb.train_push_speed if closed and fb.train_push_at < sim.duration else 0.0
+        for k in range(sim.perturbations):
             qvel = creature.init_qvel.copy()
             qvel[dofs] += rng.normal(0.0, sim.perturbation_scale, size=dofs.size)
             state = self.simulators[0].initial_state(creature.init_qpos, qvel)
-            plans.append(EpisodePlan(self.n_steps, self.n_steps * dt, state))
+            side = 1.0 if k % 2 == 0 else -1.0
+            plans.append(EpisodePlan(self.n_steps, self.n_steps * dt, state,
+                                     heading=side * turn, push=side * push))
         return plans
 
     @property
@@ -138,6 +150,39 @@ class Evaluator:
                                      self.cfg.signal, center=c.center,
                                      joint_range=c.joint_range)
 
+    def signal_values(self, genomes: NDArray, n_steps: int) -> NDArray:
+        """(n, T, J) open-loop signal values f_j(k dt) (rad, Eq. 1) of genomes (n, D), for
+        n_steps rounded up to whole control ticks: what the reflex law scales and offsets."""
+        t = np.arange(padded_steps(n_steps, self.reflex.tick)) * self.model.opt.timestep
+        return np.ascontiguousarray(np.swapaxes(
+            signals.joint_major(self.signal_params(genomes), t, self.cfg.signal), -1, -2))
+
+    def closed_loop(self, sim: Simulator, genomes: NDArray, plans: list[EpisodePlan], *,
+                    states: NDArray | None = None, **options) -> list[list[Episode]]:
+        """Episodes [candidate][plan] of genomes (n, D) under the reflex law on `sim`;
+        options: schedules, kicks, progress of feedback.run_closed_loop."""
+        periods = (signals.gait_period(self.signal_params(genomes)) if self.cfg.cost.w_turn
+                   else None)
+        if "kicks" not in options and any(p.push for p in plans):
+            options["kicks"] = self._training_pushes(plans)
+        return run_closed_loop(
+            sim, self.reflex, self.signal_values(genomes, max(p.n_steps for p in plans)),
+            self.genome_map.to_gains(genomes), np.stack([p.initial_state for p in plans]),
+            np.array([p.n_steps for p in plans]), np.array([p.heading for p in plans]),
+            periods=periods, states=states, **options)
+
+    def _training_pushes(self, plans: list[EpisodePlan]) -> dict[int, NDArray]:
+        """{step: (E, nv)} the plans' pushes at feedback.train_push_at (feedback.push_kicks)."""
+        kicks: dict[int, NDArray] = {}
+        for e, plan in enumerate(plans):
+            if plan.push:
+                for step, kick in push_kicks(
+                        self.model, at=self.cfg.feedback.train_push_at, speed=abs(plan.push),
+                        tick=self.reflex.tick, root_qveladr=self.creature.root_qveladr,
+                        direction=math.copysign(1.0, plan.push)).items():
+                    kicks.setdefault(step, np.zeros((len(plans), self.model.nv)))[e] += kick
+        return kicks
+
     def evaluate(self, genomes: NDArray) -> Evaluation:
         """(P, D) genomes -> Evaluation of P candidates."""
         genomes = np.asarray(genomes, dtype=np.float64).reshape(-1, self.genome_map.size)
@@ -152,6 +197,8 @@ class Evaluator:
 
     def _evaluate_on(self, slot: int, genomes: NDArray, first: int) -> Evaluation:
         """Evaluate genomes on simulator `slot`; `first` is the batch index of genomes[0]."""
+        if self.reflex is not None:
+            return self._evaluate_closed(slot, genomes, first)
         sim, states = self.simulators[slot], self._states[slot]
         n = len(genomes)
         costs, terms = np.empty(n), np.empty((n, len(TERM_NAMES)))
@@ -184,6 +231,34 @@ class Evaluator:
             terms[i] = aggregate(per_episode, self.cfg.sim.aggregate)
             costs[i] = terms[i].sum()
             seconds[i] = time.perf_counter() - start
+        return Evaluation(costs, terms, diverged, fell, distance, seconds)
+
+    def _evaluate_closed(self, slot: int, genomes: NDArray, first: int) -> Evaluation:
+        """Evaluate genomes on simulator `slot` under the reflex law, TARGETS_BATCH candidates'
+        episodes stepped together."""
+        n, c = len(genomes), self.creature
+        costs, terms = np.empty(n), np.empty((n, len(TERM_NAMES)))
+        diverged, fell = np.zeros(n, bool), np.zeros(n, bool)
+        distance, seconds = np.empty(n), np.empty(n)
+        for lo in range(0, n, TARGETS_BATCH):
+            start = time.perf_counter()
+            group = genomes[lo:lo + TARGETS_BATCH]
+            try:
+                episodes = self.closed_loop(self.simulators[slot], group, self.episodes)
+            except Exception as exc:
+                raise CandidateError(first + lo) from exc
+            for i, per_plan in enumerate(episodes, start=lo):
+                per_episode = np.array([
+                    episode_terms(episode, duration=plan.duration,
+                                  standing_height=c.standing_height, mass=c.mass,
+                                  cost=self.cfg.cost)
+                    for episode, plan in zip(per_plan, self.episodes)])
+                terms[i] = aggregate(per_episode, self.cfg.sim.aggregate)
+                costs[i] = terms[i].sum()
+                diverged[i] = any(e.diverged for e in per_plan)
+                fell[i] = any(e.fell for e in per_plan)
+                distance[i] = per_plan[0].distance
+            seconds[lo:lo + len(group)] = (time.perf_counter() - start) / len(group)
         return Evaluation(costs, terms, diverged, fell, distance, seconds)
 
     def close(self) -> None:

@@ -14,10 +14,12 @@ genomes and the config.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.evaluate import Evaluator, build_simulator
+from evogen_dist.evaluate import EpisodePlan, Evaluator, build_simulator
 from evogen_dist.judge import Limits, judge
 from evogen_dist.runlog import Gait
 
@@ -54,9 +56,20 @@ def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
     starts = validation_starts(evaluator)
     states = np.empty((n_steps, sim.nstate))
     limits = Limits.of(v, min_speed_bl=0.0)  # forward at any speed: the cost order ranks speed
+    plans = [EpisodePlan(n_steps, v.seconds, start) for start in starts]
     for tried, (g, i) in enumerate(candidates, start=1):
-        ctrl = evaluator.targets(genomes[g, i], n_steps)
-        if all(judge(sim.run(start, ctrl, states=states), body_length=creature.body_length,
-                     mass=creature.mass, limits=limits).passed for start in starts):
+        if all(judge(episode, body_length=creature.body_length, mass=creature.mass,
+                     limits=limits).passed
+               for episode in _long_episodes(evaluator, sim, genomes[g, i], plans, states)):
             return Gait(g, i, validated=True, tried=tried)
     return Gait(*candidates[0], validated=False, tried=len(candidates))
+
+
+def _long_episodes(evaluator: Evaluator, sim, genome: NDArray, plans: list[EpisodePlan],
+                   states: NDArray) -> Iterable:
+    """The Episodes of genome (D,) from every plan's start, open loop or under the reflex law
+    (straight ahead), the episodes stepped lazily in open loop (the first failure decides)."""
+    if evaluator.reflex is not None:
+        return evaluator.closed_loop(sim, genome[None], plans)[0]
+    ctrl = evaluator.targets(genome, plans[0].n_steps)
+    return (sim.run(plan.initial_state, ctrl, states=states) for plan in plans)

@@ -46,6 +46,13 @@ def describe_legs(cfg: Config, creature: Creature, genome_map: GenomeMap,
         if own:
             copied += f"; with their own parameters (another number of joints): {', '.join(own)}"
         lines.append(copied)
+    if genome_map.has_feedback:
+        fb = cfg.feedback
+        n_gains = len(np.unique(genome_map.gain_source[genome_map.gain_source >= 0]))
+        turns = (f"; the perturbed episodes are commanded to turn +-{fb.train_turn_deg:g} deg"
+                 if fb.train_turn_deg and cfg.sim.perturbations else "")
+        lines.append(f"feedback: reflex law at {fb.rate:g} Hz, {n_gains} gains learned with "
+                     f"the signals (docs/feedback.md){turns}")
     return lines
 
 

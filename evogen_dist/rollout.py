@@ -134,12 +134,13 @@ class Simulator:
         return state
 
     def run(self, initial_state: NDArray, ctrl: NDArray, *, states: NDArray | None = None,
-            period: float | None = None,
+            period: float | None = None, kicks: dict[int, NDArray] | None = None,
             progress: Callable[[int], object] | None = None) -> Episode:
         """Simulate ctrl (T, nu) from initial_state (nstate,); fills states (T, nstate) if
         given (else an internal buffer) with the state after every simulated step.
         period: s, the gait's period, over whose multiples Episode.turn_rate is measured.
-        `progress(n)` is called after each chunk of n steps.
+        `progress(n)` is called after each chunk of n steps. kicks: {step: (nv,) qvel
+        change} added to the state before that step (a push; the chunks split there).
 
         Stepping stops after a chunk whose last state is diverged, or (early stop) fallen; a
         fall that the chunks' last states miss is still found by the summary.
@@ -154,8 +155,13 @@ class Simulator:
         # Without early stop nothing is checked between chunks: one rollout call.
         chunk_steps = self.check_steps if self.early_stop else n_steps
         done, diverged = 0, False
+        kick_steps = sorted(k for k in (kicks or {}) if 0 <= k < n_steps)
+        qvel = slice(1 + self.model.nq, 1 + self.model.nq + self.model.nv)
         while done < n_steps:
-            n = min(chunk_steps, n_steps - done)
+            if kick_steps and kick_steps[0] == done:
+                start = start.copy()
+                start[0, qvel] += kicks[kick_steps.pop(0)]
+            n = min(chunk_steps, n_steps - done, *(k - done for k in kick_steps[:1]))
             chunk = states[done:done + n]
             # rollout sets the full physics state, the warm start and ctrl, and clears the
             # warnings: nothing of the previous episode carries over.
@@ -172,6 +178,72 @@ class Simulator:
             start = chunk[-1:]
             warm = self.data.qacc_warmstart.reshape(1, -1).copy()
         return self._summarise(initial_state, ctrl[:done], states[:done], diverged, period)
+
+    def run_batch(self, starts: NDArray, n_steps: NDArray, tick: int,
+                  law: Callable[[int, NDArray, NDArray], NDArray], *,
+                  states: NDArray | None = None, periods: NDArray | None = None,
+                  heading_cmd: NDArray | None = None,
+                  kicks: dict[int, NDArray] | None = None,
+                  progress: Callable[[int], object] | None = None) -> list[Episode]:
+        """Closed-loop episodes, stepped together with one rollout call per control tick.
+
+        starts: (B, nstate) start states; n_steps: (B,) planned steps of each.
+        law(step, active, current) -> (b, tick, nu) the targets of the tick's steps for the
+        episodes `active` (b,) indices, whose states at the tick's start are current
+        (b, nstate). Every tick starts MuJoCo's solver cold (zero warm start), so that an
+        episode's steps depend on its own inputs alone, whatever else is in the batch.
+        states: (B, >= max n_steps, nstate) buffer for the states after every step.
+        periods: (B,) s, the gaits' periods for the turn rate. heading_cmd: (B,) rad, the
+        heading each episode is judged in (see _summarise; default 0).
+        kicks: {step: (B, nv) qvel change of each episode} added at that step's tick start
+        (step a multiple of tick): pushes.
+        An episode stops at its planned length, when diverged, or (early stop) fallen at a
+        tick's end; the tick grid is the same for every episode (a last partial tick is
+        stepped in full and cut).
+        """
+        n_batch, longest = len(starts), int(np.max(n_steps))
+        nu, nv = self.model.nu, self.model.nv
+        if states is None:
+            states = np.empty((n_batch, longest, self.nstate))
+        applied = np.empty((n_batch, longest, nu))
+        current = np.array(starts, dtype=np.float64)
+        steps_of = np.zeros(n_batch, dtype=int)
+        diverged = np.zeros(n_batch, dtype=bool)
+        active = np.arange(n_batch)
+        out = np.empty((n_batch, tick, self.nstate))
+        sensors = np.empty((n_batch, tick, self.model.nsensordata))
+        zeros = np.zeros((n_batch, nv))
+        qvel = 1 + self.model.nq  # state column of qvel[0]
+        done = 0
+        while active.size:
+            if kicks and done in kicks:
+                current[active, qvel:qvel + nv] += kicks[done][active]
+            b = active.size
+            ctrl = np.ascontiguousarray(law(done, active, current[active]), dtype=np.float64)
+            self._engine.rollout(
+                self._models * b, self._datas, np.ascontiguousarray(current[active]), ctrl,
+                skip_checks=True, nstep=tick, initial_warmstart=zeros[:b], state=out[:b],
+                sensordata=sensors[:b])
+            take = min(tick, longest - done)
+            states[active, done:done + take] = out[:b, :take]
+            applied[active, done:done + take] = ctrl[:, :take]
+            current[active] = out[:b, tick - 1]
+            done += tick
+            steps_of[active] = np.minimum(done, n_steps[active])
+            if progress is not None:
+                progress(take)
+            last = out[:b, tick - 1]
+            bad = ~((np.abs(last[:, 0] - (starts[active, 0] + done * self._dt))
+                     <= 0.5 * self._dt) & np.isfinite(last).all(axis=1))
+            diverged[active] = bad
+            stop = bad | (n_steps[active] <= done)
+            if self.early_stop:
+                stop |= self._fallen(last)
+            active = active[~stop]
+        return [self._summarise(starts[e], applied[e, :steps_of[e]], states[e, :steps_of[e]],
+                                bool(diverged[e]), None if periods is None else periods[e],
+                                0.0 if heading_cmd is None else float(heading_cmd[e]))
+                for e in range(n_batch)]
 
     def _sensors(self, n_steps: int) -> NDArray:
         """(1, n_steps, nsensordata) scratch output for rollout (the built-ins have none)."""
@@ -210,9 +282,13 @@ class Simulator:
         return int(np.argmax(bad))
 
     def _summarise(self, initial_state: NDArray, ctrl: NDArray, states: NDArray,
-                   diverged: bool, period: float | None) -> Episode:
+                   diverged: bool, period: float | None, heading_cmd: float = 0.0) -> Episode:
         """The Episode of ctrl (S, nu) stepped from initial_state into states (S, nstate),
-        whose last state is diverged if `diverged`, of a gait with `period` s."""
+        whose last state is diverged if `diverged`, of a gait with `period` s.
+
+        heading_cmd != 0 (rad, an episode commanded to turn): distance and drift are taken
+        along and across that heading, `heading` is the end's heading error and `max_yaw`
+        its absolute value (the heading from the start is the command's to change)."""
         dt = self._dt
         simulated = len(states) * dt
         healthy = self._first_diverged(initial_state, states) if diverged else len(states)
@@ -227,11 +303,18 @@ class Simulator:
         end = end or len(states)
         final = states[end - 1]
         turned = self._yaw_change(initial_state, states[:end])
+        dx, dy = final[root] - initial_state[root], final[root + 1] - initial_state[root + 1]
+        max_yaw = float(np.abs(turned).max())
+        if heading_cmd:
+            c, s = math.cos(heading_cmd), math.sin(heading_cmd)
+            dx, dy = dx * c + dy * s, dy * c - dx * s
+            turned = turned - heading_cmd
+            max_yaw = abs(float(turned[-1]))
         return Episode(
-            distance=float(final[root] - initial_state[root]),
-            drift=float(final[root + 1] - initial_state[root + 1]),
+            distance=float(dx),
+            drift=float(dy),
             heading=float(turned[-1]),
-            max_yaw=float(np.abs(turned).max()),
+            max_yaw=max_yaw,
             turn_rate=turn_rate(turned, dt, period),
             max_height=float(states[:end, root + 2].max()),
             fell=fell,

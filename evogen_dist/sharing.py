@@ -21,6 +21,11 @@ A sign change is folded into the parameters, since all regulators are odd:
 -a N(b)[e^{b cos p} + C(b)] equals the same signal with lambda -> -lambda and p -> p + pi.
 Free kinds in {a, omega, theta, lambda} are searched; the others come from `sharing.fixed`;
 with `shared_omega` one frequency drives every joint, so the gait has one period.
+
+With `feedback.law=reflex` the genome ends with the feedback gains (config.GAIN_KINDS) of
+every joint that owns signal entries; a copied joint uses its reference joint's gains, negated
+where its signal is (a mirrored axis), since the law's inputs are already each leg's own
+(feedback.py): mirrored legs share gains the way they share signals.
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ from typing import Protocol, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.config import PARAM_KINDS, ConfigError, SharingConfig
+from evogen_dist.config import GAIN_KINDS, PARAM_KINDS, ConfigError, FeedbackConfig, SharingConfig
 
 KIND_INDEX = {kind: i for i, kind in enumerate(PARAM_KINDS)}
 _FIXED = -1  # marks a parameter taken from sharing.fixed instead of the genome
@@ -67,6 +72,9 @@ class GenomeMap:
         or -1 (sharing.prior=mirrored only).
     clip_lower, clip_upper: (4,) bounds of a, omega, theta, lambda once a deviation is added.
     prior_scale: a deviation's initial step as a multiple of sigma0 (sharing.prior_scale).
+    gain_source: (J, G) genome entry of each joint's feedback gain (GAIN_KINDS order), or
+        -1 for none (feedback.law=open_loop: G = 0 columns are all -1).
+    gain_sign: (J,) -1 where the joint copies its gains from a mirrored axis, else 1.
     reference_leg: the leg whose joints are learned and copied (mirrored, or per_joint's
         mirrored prior), or None.
     copied_legs: the legs that copy it; every other leg keeps its own parameters.
@@ -84,6 +92,8 @@ class GenomeMap:
     clip_lower: NDArray
     clip_upper: NDArray
     prior_scale: float
+    gain_source: NDArray
+    gain_sign: NDArray
     reference_leg: str | None = None
     copied_legs: tuple[str, ...] = ()
 
@@ -138,6 +148,16 @@ class GenomeMap:
                               params)
         return params
 
+    @property
+    def has_feedback(self) -> bool:
+        return bool((self.gain_source != _FIXED).any())
+
+    def to_gains(self, genomes: NDArray) -> NDArray:
+        """(..., D) genomes -> (..., J, G) feedback gains, GAIN_KINDS order (0 where none)."""
+        values = self.to_physical(genomes)
+        padded = np.concatenate([values, np.zeros(values.shape[:-1] + (1,))], axis=-1)
+        return padded[..., self.gain_source] * self.gain_sign[:, None]
+
 
 def mirror_flips(axes: NDArray, legs: Sequence[LegLike], reference: LegLike) -> dict[int, bool]:
     """Whether each joint of each leg turns the opposite way to its reference-leg joint.
@@ -154,15 +174,17 @@ def mirror_flips(axes: NDArray, legs: Sequence[LegLike], reference: LegLike) -> 
     return flips
 
 
-def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
-    """The genome layout for a creature and a sharing config (checked by config.check)."""
+def build_genome_map(body: BodyLike, sharing: SharingConfig,
+                     feedback: FeedbackConfig | None = None) -> GenomeMap:
+    """The genome layout for a creature, a sharing config and (optionally) a feedback config
+    (checked by config.check)."""
     n_joints = len(body.joint_names)
     names: list[str] = []
     lower: list[float] = []
     upper: list[float] = []
 
     def add(name: str, kind: str, *, deviation: bool = False) -> int:
-        lo, hi = sharing.bounds[kind]
+        lo, hi = feedback.bounds[kind] if kind in GAIN_KINDS else sharing.bounds[kind]
         if deviation:  # +-(hi - lo): any value in the bounds is reachable from any base
             lo, hi = lo - hi, hi - lo
         names.append(name)
@@ -218,6 +240,15 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
                 if not (kind == "omega" and shared_omega):
                     deviation[j, KIND_INDEX[kind]] = add(
                         f"{body.joint_names[j]}.{kind}.deviation", kind, deviation=True)
+    gain_source = np.full((n_joints, len(GAIN_KINDS)), _FIXED)
+    if feedback is not None and feedback.law == "reflex":
+        gain_of: dict[int, list[int]] = {}
+        for j in range(n_joints):
+            if owner[j] not in gain_of:
+                gain_of[owner[j]] = [add(f"{body.joint_names[owner[j]]}.k_{kind}", kind)
+                                     if kind in feedback.gains else _FIXED
+                                     for kind in GAIN_KINDS]
+            gain_source[j] = gain_of[owner[j]]
     fixed = np.array([sharing.fixed.get(k, 0.0) for k in PARAM_KINDS])
     clip_lower, clip_upper = (np.array([sharing.bounds[k][side] for k in PARAM_KINDS])
                               for side in (0, 1))
@@ -226,7 +257,8 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
         names=tuple(names), lower=np.array(lower), upper=np.array(upper), source=source,
         fixed=fixed, phase_source=phase_source, phase_fixed=phase_fixed, flip=flip,
         deviation=deviation, clip_lower=clip_lower, clip_upper=clip_upper,
-        prior_scale=sharing.prior_scale, reference_leg=reference.name if copies else None,
+        prior_scale=sharing.prior_scale, gain_source=gain_source,
+        gain_sign=np.where(flip, -1.0, 1.0), reference_leg=reference.name if copies else None,
         copied_legs=tuple(leg.name for leg in copies))
 
 

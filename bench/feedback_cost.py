@@ -1,0 +1,125 @@
+"""What closed-loop control costs: the reflex law at feedback.rate vs raw MuJoCo stepping.
+
+Per creature, for what a rank evaluates each generation under the default objective (its
+share P = popsize / 2 of the candidates, each scored on the nominal and the perturbed
+episodes), three timings of the same genomes, interleaved:
+
+- reflex: `Evaluator.evaluate` with feedback.law=reflex: every control tick (50 Hz, 5 steps
+  at 4 ms) the law reads each episode's state and sets the tick's targets, and one
+  `mujoco.rollout` call steps all of the share's episodes together (batched ticks);
+- open loop: `Evaluator.evaluate` with feedback.law=open_loop (targets computed up front,
+  one rollout call per episode chunk);
+- raw: one `mujoco.rollout` call per episode over its whole precomputed (T, nu) open-loop
+  control sequence, from the same start states: the fastest stepping MuJoCo offers.
+
+The genomes are the first default CMA-ES population's candidates that do not fall, with every
+feedback gain zero (the genome's midpoint), so that all three step every episode to its end
+(checked: the same number of steps). Figure: median over interleaved repetitions of
+t_raw / t_ours, CPU time of this thread.
+
+    python bench/feedback_cost.py [--reps 20] [--creatures quadruped hexapod biped_ball]
+"""
+
+from __future__ import annotations
+
+import benchlib  # first: one BLAS/OpenMP thread, set before numpy loads
+
+# isort: split
+import argparse
+import sys
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+
+CREATURES = ("quadruped", "hexapod", "biped_ball")
+GOAL = 0.9
+
+
+def upright_share(ev, overrides: list[str], share: int) -> np.ndarray:
+    """(P, D) open-loop genomes: the first population's candidates that stay up, repeated."""
+    from evogen_dist.schedule import make_es
+
+    population = np.array(make_es(benchlib.compose_config(*overrides), ev.genome_map, 0).ask())
+    result = ev.evaluate(population)
+    upright = np.flatnonzero(~result.fell & ~result.diverged)
+    if upright.size == 0:
+        raise RuntimeError("every candidate of the first population fell")
+    return population[np.resize(upright, share)]
+
+
+def bench_creature(creature: str, reps: int) -> dict:
+    base = [f"creature={creature}", "sharing=mirrored"]
+    open_ev = benchlib.evaluator(*base, "feedback.law=open_loop")
+    reflex_ev = benchlib.evaluator(*base, "feedback.law=reflex", "feedback.train_turn_deg=0")
+    share = benchlib.compose_config(*base).optimizer.popsize // 2
+    genomes = upright_share(open_ev, base, share)
+    extra = reflex_ev.genome_map.size - open_ev.genome_map.size
+    reflex_genomes = np.hstack([genomes, np.full((share, extra), 0.5)])  # zero gains
+    check = reflex_ev.evaluate(reflex_genomes)
+    if check.fell.any() or check.diverged.any():
+        raise RuntimeError(f"{creature}: a genome falls under the law; steps would differ")
+
+    model, data = open_ev.model, mujoco.MjData(open_ev.model)
+    plans = open_ev.episodes
+    steps = sum(p.n_steps for p in plans) * share
+    engine = mj_rollout.Rollout(nthread=0)
+    ctrls = [np.ascontiguousarray(c)[None] for c in open_ev.targets(genomes)]
+    longest = max(p.n_steps for p in plans)
+    state_out = np.empty((1, longest, open_ev.simulators[0].nstate))
+    sensor_out = np.empty((1, longest, model.nsensordata))
+    warm = np.zeros((1, model.nv))
+
+    def raw() -> None:
+        for ctrl in ctrls:
+            for plan in plans:
+                n = plan.n_steps
+                engine.rollout([model], [data], plan.initial_state[None], ctrl[:, :n],
+                               skip_checks=True, nstep=n, initial_warmstart=warm,
+                               state=state_out[:, :n], sensordata=sensor_out[:, :n])
+
+    times = benchlib.interleave({
+        "reflex": lambda: reflex_ev.evaluate(reflex_genomes),
+        "open loop": lambda: open_ev.evaluate(genomes),
+        "raw": raw}, reps=reps, warmup=2)
+    out = {"share": share, "episodes_per_candidate": len(plans), "steps": steps,
+           "control_tick_steps": reflex_ev.reflex.tick,
+           "control_rate_hz": 1.0 / (reflex_ev.reflex.tick * model.opt.timestep),
+           "gain_entries": extra, "times_s": times}
+    for case in ("reflex", "open loop"):
+        ratio = benchlib.paired_ratio(times["raw"]["cpu"], times[case]["cpu"])
+        out[case] = {"ratio_cpu": ratio,
+                     "steps_per_s_cpu": steps / benchlib.median(times[case]["cpu"])}
+        print(f"{creature:10s} {case:9s} ours/raw steps/s = {ratio['median']:.3f} CPU "
+              f"(q25 {ratio['q25']:.3f}, q75 {ratio['q75']:.3f})", file=sys.stderr)
+    open_ev.close()
+    reflex_ev.close()
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--reps", type=int, default=20, help="interleaved repetitions")
+    parser.add_argument("--creatures", nargs="+", default=list(CREATURES), choices=CREATURES)
+    args = parser.parse_args()
+    machine = benchlib.machine_info()
+    results = {c: bench_creature(c, args.reps) for c in args.creatures}
+    figures = []
+    for creature, r in results.items():
+        value = r["reflex"]["ratio_cpu"]["median"]
+        figures.append(benchlib.figure(
+            f"closed-loop sim efficiency, {creature}", value, unit="x raw MuJoCo steps/s",
+            goal=f">= {GOAL}", met=value >= GOAL,
+            how=(f"Evaluator.evaluate, feedback.law=reflex at {r['control_rate_hz']:g} Hz, of a "
+                 f"rank's share ({r['share']} genomes x {r['episodes_per_candidate']} "
+                 f"episodes) vs one mujoco.rollout call per episode over its open-loop "
+                 f"targets; open loop beside it "
+                 f"{r['open loop']['ratio_cpu']['median']:.3f}; median of "
+                 f"{r['reflex']['ratio_cpu']['n']} interleaved triples, CPU time")))
+    benchlib.finish("feedback_cost", "Closed-loop cost", machine, figures,
+                    {"reps": args.reps, "creatures": results,
+                     "method": benchlib.method(__doc__)})
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,253 @@
+"""Balance and heading feedback on the servo targets: the paper's next step (its Sec. 5,
+"learning balance feedback policies"), learned by CMA-ES with the signals.
+
+feedback.law=reflex. At the start of every control tick (K = round(1 / (rate dt)) physics
+steps), from the state there, each joint j gets
+
+    q*_j(t) = clip(c_j + (1 + k4_j s_j E) f_j(t) + k1_j h_j + k2_j h'_j + k3_j s_j E, range_j)
+
+for the K steps t of the tick, where
+    f_j(t)  the open-loop signal of Eq. 1 at each step (exactly as open loop), c_j the center;
+    h_j     = ((R p_j)_z - (R0 p_j)_z) / h0: how far joint j's attachment point p_j has risen
+            through the body's tilt since the start, over the standing height h0. p_j is the
+            anchor, in the root body's frame (m), of the first joint of j's leg (of j itself
+            for a joint in no leg); R the root's orientation now, R0 at the episode's start.
+            Roll and pitch, seen where each leg acts: the legs on the low side see h < 0.
+    h'_j    = (R (w x p_j))_z / h0 = ((R^T e_z) x w) . p_j / h0, its rate (1/s); w the
+            root's angular velocity in its own frame (MuJoCo's free-joint qvel[3:6]).
+    E       = clip(wrap(psi* - (psi - psi0)), +-heading_clip) (rad): the heading error, psi
+            the yaw of the root's x axis, psi0 at the start, psi* the reference heading
+            relative to the start: it follows the commanded heading, moving towards it by at
+            most turn_rate x the tick's duration per tick (`reference_headings`).
+    s_j     the side of j's leg: +1 left, -1 right, 0 midline. With it a left and a right
+            leg see mirror-image inputs, so mirrored legs share gains (sharing.py).
+    k1..k4  the joint's gains (config.GAIN_KINDS: tilt, tilt_rate, heading, stride).
+Zero gains are the open-loop gait. The law is elementwise in the batch: an episode's
+targets depend on its own state alone.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from evogen_dist.config import GAIN_KINDS, FeedbackConfig
+from evogen_dist.rollout import Episode, Simulator, yaw
+
+TILT, TILT_RATE, HEADING, STRIDE = (GAIN_KINDS.index(k) for k in GAIN_KINDS)
+
+
+def attachment_points(model: mujoco.MjModel, qpos: NDArray, *, root_body: int,
+                      joint_ids: NDArray, leg_first_joint: NDArray) -> NDArray:
+    """(J, 3) m, the anchor of each joint's leg's first joint (joint_ids[leg_first_joint[j]])
+    in the root body's frame, at the pose qpos (nq,)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    anchors = data.xanchor[joint_ids[leg_first_joint]] - data.xpos[root_body]
+    return anchors @ data.xmat[root_body].reshape(3, 3)  # rows R^T (anchor - root)
+
+
+def heading_at(schedule: tuple[tuple[float, float], ...], t: float) -> float:
+    """rad, the commanded heading at time t (s) of a schedule ((t_i, psi_i), ...) sorted by
+    t_i: the last psi_i with t_i <= t, 0 before the first."""
+    heading = 0.0
+    for start, value in schedule:
+        if start <= t:
+            heading = value
+    return heading
+
+
+def reference_headings(schedule: tuple[tuple[float, float], ...], n_ticks: int,
+                       tick_s: float, turn_rate: float) -> NDArray:
+    """(n_ticks,) rad, the reference heading psi* at the start of each tick (of tick_s s):
+    from 0, towards the schedule's command at that time by at most turn_rate (rad/s) x
+    tick_s per tick."""
+    out = np.empty(n_ticks)
+    step, ref = turn_rate * tick_s, 0.0
+    for k in range(n_ticks):
+        target = heading_at(schedule, k * tick_s)
+        ref += min(max(target - ref, -step), step)
+        out[k] = ref
+    return out
+
+
+@dataclass(frozen=True)
+class Reflex:
+    """The law's constants for one creature; see the module docstring.
+
+    attach: (J, 3) m, p_j in the root frame.  side: (J,) s_j.  center: (J,) rad.
+    joint_range: (J, 2) rad.  standing_height: h0, m.  heading_clip: rad.
+    turn_rate: rad/s, how fast the reference heading follows a command.
+    tick: K, physics steps per control tick.  root_qposadr, root_qveladr: the free root's
+    addresses (state columns are 1 + these; column 0 is time).  nq: the model's.
+    """
+
+    attach: NDArray
+    side: NDArray
+    center: NDArray
+    joint_range: NDArray
+    standing_height: float
+    heading_clip: float
+    turn_rate: float
+    tick: int
+    root_qposadr: int
+    root_qveladr: int
+    nq: int
+
+    @staticmethod
+    def of(creature, model: mujoco.MjModel, feedback: FeedbackConfig) -> "Reflex":
+        """The law for a creature on its compiled model: anything with the Creature fields
+        joint_names, legs, center, joint_range, init_qpos, root_qposadr, standing_height
+        (evogen_dist.creatures.Creature, or analysis' Body)."""
+        n = len(creature.joint_names)
+        first = np.arange(n)
+        side = np.zeros(n)
+        for leg in creature.legs:
+            first[list(leg.joints)] = leg.joints[0]
+            side[list(leg.joints)] = leg.side
+        joint_ids = np.array([model.joint(name).id for name in creature.joint_names])
+        root_joint = np.flatnonzero(model.jnt_qposadr == creature.root_qposadr)[0]
+        root_body = int(model.jnt_bodyid[root_joint])
+        attach = attachment_points(model, creature.init_qpos, root_body=root_body,
+                                   joint_ids=joint_ids, leg_first_joint=first)
+        tick = max(1, round(1.0 / (feedback.rate * model.opt.timestep)))
+        return Reflex(attach=attach, side=side, center=creature.center,
+                      joint_range=creature.joint_range,
+                      standing_height=creature.standing_height,
+                      heading_clip=math.radians(feedback.heading_clip_deg),
+                      turn_rate=math.radians(feedback.turn_rate_deg), tick=tick,
+                      root_qposadr=creature.root_qposadr,
+                      root_qveladr=int(model.jnt_dofadr[root_joint]), nq=model.nq)
+
+    def reference(self, starts: NDArray) -> tuple[NDArray, NDArray]:
+        """What the law keeps of episodes' start states (B, nstate): the world-z rows of R0
+        (B, 3) and the start yaws psi0 (B,)."""
+        q = 1 + self.root_qposadr + 3  # state column of the root's qw
+        return _third_row(starts[:, q:q + 4]), yaw(starts[:, q:q + 4])
+
+    def inputs(self, states: NDArray, reference: tuple[NDArray, NDArray], commanded: NDArray
+               ) -> tuple[NDArray, NDArray, NDArray]:
+        """(h, h', s E): (B, J) each, of states (B, nstate) of episodes with `reference`
+        (their starts', see `reference`), commanded to headings (B,) rad."""
+        q = 1 + self.root_qposadr + 3  # state column of the root's qw
+        w = 1 + self.nq + self.root_qveladr + 3  # ... of its angular velocity (own frame)
+        row_start, yaw_start = reference
+        quats = states[:, q:q + 4]
+        row_now = _third_row(quats)  # (B, 3): (R p)_z = row . p
+        p = self.attach
+        h = _dot3(row_now - row_start, p)
+        h /= self.standing_height
+        # (R (w x p))_z = row . (w x p) = (row x w) . p: one cross product per episode
+        rate = _dot3(_cross(row_now, states[:, w:w + 3]), p)
+        rate /= self.standing_height
+        error = commanded - (yaw(quats) - yaw_start)
+        error -= 2.0 * np.pi * np.round(error / (2.0 * np.pi))  # wrap into [-pi, pi]
+        np.maximum(error, -self.heading_clip, out=error)
+        np.minimum(error, self.heading_clip, out=error)
+        return h, rate, self.side * error[:, None]
+
+    def targets(self, signal: NDArray, gains: NDArray, states: NDArray,
+                reference: tuple[NDArray, NDArray], commanded: NDArray) -> NDArray:
+        """(B, K, J) servo targets (rad) of one tick: the open-loop signal values signal
+        (B, K, J) of its steps, gains (B, J, G), states at the tick's start (B, nstate) of
+        episodes with `reference` (see `reference`), commanded headings (B,) rad."""
+        h, rate, steer = self.inputs(states, reference, commanded)
+        offset = gains[..., TILT] * h
+        offset += gains[..., TILT_RATE] * rate
+        offset += gains[..., HEADING] * steer
+        offset += self.center
+        scale = gains[..., STRIDE] * steer
+        scale += 1.0
+        q = signal * scale[:, None, :]
+        q += offset[:, None, :]
+        np.maximum(q, self.joint_range[:, 0], out=q)
+        return np.minimum(q, self.joint_range[:, 1], out=q)
+
+
+def _third_row(quats: NDArray) -> NDArray:
+    """(B, 3) the world-z row of the rotation matrices of unit quaternions (B, 4) (w x y z)."""
+    w, x, y, z = quats[:, 0:1], quats[:, 1:2], quats[:, 2:3], quats[:, 3:4]
+    return np.hstack([2.0 * (x * z - w * y), 2.0 * (y * z + w * x),
+                      1.0 - 2.0 * (x * x + y * y)])
+
+
+def _cross(u: NDArray, v: NDArray) -> NDArray:
+    """(B, 3) u x v of u, v (B, 3), written out (np.cross costs ten times more here)."""
+    u0, u1, u2 = u[:, 0:1], u[:, 1:2], u[:, 2:3]
+    v0, v1, v2 = v[:, 0:1], v[:, 1:2], v[:, 2:3]
+    return np.hstack([u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0])
+
+
+def _dot3(rows: NDArray, points: NDArray) -> NDArray:
+    """(B, J) rows (B, 3) . points (J, 3), written out (no BLAS: the same bits for any B)."""
+    return (rows[:, 0:1] * points[:, 0] + rows[:, 1:2] * points[:, 1]
+            + rows[:, 2:3] * points[:, 2])
+
+
+def run_closed_loop(sim: Simulator, reflex: Reflex, signal: NDArray, gains: NDArray,
+                    starts: NDArray, n_steps: NDArray, headings: NDArray, *,
+                    schedules: Sequence[tuple[tuple[float, float], ...]] | None = None,
+                    kicks: dict[int, NDArray] | None = None, periods: NDArray | None = None,
+                    states: NDArray | None = None,
+                    progress: Callable[[int], object] | None = None) -> list[list[Episode]]:
+    """n candidates x E starts, stepped together under the reflex law.
+
+    signal: (n, T, J) open-loop signal values f_j(k dt) (rad), T >= max n_steps rounded up to
+    whole ticks; gains: (n, J, G). starts: (E, nstate), n_steps: (E,), headings: (E,) rad,
+    the constant command of each start's episode (and the frame it is judged in), unless
+    schedules gives each start's commanded heading over time ((t_i s, psi_i rad), ...); the
+    law follows either through `reference_headings`.
+    kicks: {step: (E, nv) qvel change of each start's episode}; periods (n,), states,
+    progress: as Simulator.run_batch. Returns [candidate][start].
+    """
+    n, n_starts = len(signal), len(starts)
+    cand = np.repeat(np.arange(n), n_starts)
+    start_of = np.tile(np.arange(n_starts), n)
+    all_starts = starts[start_of]
+    row_start, yaw_start = reflex.reference(all_starts)
+    tick, dt = reflex.tick, sim.model.opt.timestep
+    n_ticks = padded_steps(int(np.max(n_steps)), tick) // tick
+    commands = schedules or [((0.0, float(h)),) for h in headings]
+    references = np.array([reference_headings(c, n_ticks, tick * dt, reflex.turn_rate)
+                           for c in commands])  # (E, n_ticks)
+
+    def law(step: int, active: NDArray, current: NDArray) -> NDArray:
+        c = cand[active]
+        return reflex.targets(signal[c, step:step + tick], gains[c], current,
+                              (row_start[active], yaw_start[active]),
+                              references[start_of[active], step // tick])
+
+    episodes = sim.run_batch(all_starts, n_steps[start_of], tick, law, states=states,
+                             periods=None if periods is None else periods[cand],
+                             heading_cmd=headings[start_of], progress=progress,
+                             kicks=None if kicks is None else
+                             {step: np.broadcast_to(k, (n_starts, k.shape[-1]))[start_of]
+                              for step, k in kicks.items()})
+    return [episodes[i * n_starts:(i + 1) * n_starts] for i in range(n)]
+
+
+PUSH_SECONDS = 0.1  # s over which a push's velocity change is given
+
+
+def push_kicks(model: mujoco.MjModel, *, at: float, speed: float, tick: int,
+               root_qveladr: int, direction: float = 1.0) -> dict[int, NDArray]:
+    """A sideways push: `speed` m/s of world-y root velocity (times direction: +1 left, -1
+    right) given in equal parts at the control ticks (every `tick` steps) in
+    [at, at + PUSH_SECONDS) s. Returns {step: (nv,) qvel change}."""
+    dt = model.opt.timestep
+    first = math.ceil(at / (tick * dt) - 1e-9)
+    last = max(math.ceil((at + PUSH_SECONDS) / (tick * dt) - 1e-9), first + 1)
+    kick = np.zeros(model.nv)
+    kick[root_qveladr + 1] = direction * speed / (last - first)
+    return {k * tick: kick for k in range(first, last)}
+
+
+def padded_steps(n_steps: int, tick: int) -> int:
+    """n_steps rounded up to whole ticks: the signal's length the law reads."""
+    return -(-n_steps // tick) * tick
