@@ -3,8 +3,8 @@
     convergence     every evaluation's cost and the best so far against evaluations, log
                     scale (paper Figure 5: convergence red, evaluations blue)
     terms_sigma     cost terms of each generation's best, CMA-ES sigma, share fallen/diverged
-    trajectories    the best candidate's reference trajectories per joint over two periods,
-                    one panel per leg (paper Figure 4)
+    trajectories    the gait's reference trajectories per joint over two periods (the best
+                    candidate's in a run without a gait), one panel per leg (paper Figure 4)
     signal_family   f(t) for lambda from -1 to 1 (paper Figure 2)
     signal_map      f over lambda and t, red positive, blue negative (paper Figure 3)
 
@@ -30,7 +30,13 @@ from evogen_dist.runlog import Run
 
 from evogen_dist.analysis import plotting
 from evogen_dist.analysis.plotting import plt
-from evogen_dist.analysis.runs import AnalysisError, config, require_generations, run_name
+from evogen_dist.analysis.runs import (
+    AnalysisError,
+    candidate,
+    config,
+    require_generations,
+    run_name,
+)
 
 FIGURES = ("convergence", "terms_sigma", "trajectories", "signal_family", "signal_map")
 FAMILY_LAMBDAS = (-0.999, -0.9, -0.6, -0.3, 0.0, 0.3, 0.6, 0.9, 0.999)
@@ -153,12 +159,15 @@ def terms_sigma(run: Run, cfg: Config, switch: int = 0) -> plt.Figure:
 
 
 def trajectories(run: Run, cfg: Config, body) -> plt.Figure:
-    """Paper Figure 4: the best candidate's servo targets center + f(t), clipped to the
-    joint range, over two periods of its slowest joint, one panel per leg."""
-    best = run.best
-    if best is None:
-        raise AnalysisError(f"{run.path}: no best candidate (every candidate diverged)")
-    params = best.joint_params
+    """Paper Figure 4: the gait's servo targets center + f(t) (the best candidate's in a run
+    without a gait), clipped to the joint range, over two periods of its slowest joint, one
+    panel per leg."""
+    from evogen_dist.analysis.body import joint_params
+
+    cand = candidate(run)
+    params = cand.joint_params
+    if params is None:
+        params = joint_params(run, cfg, body, cand.genome)
     period = float(signals.gait_period(params))
     t = np.linspace(0.0, 2 * period, 600)
     raw = params[:, 4] + signals.evaluate(params[:, :4], t, cfg.signal)  # (T, J)
@@ -197,8 +206,8 @@ def trajectories(run: Run, cfg: Config, body) -> plt.Figure:
     for ax in axes[:, 0]:
         ax.set_ylabel("target angle (rad)")
     fig.suptitle(plotting.wrap(
-        f"Reference trajectories of the best candidate (generation {best.generation}, index "
-        f"{best.index}): two periods of {period:.3f} s (grey line: one period)\n"
+        f"Reference trajectories of the {cand.label}: two periods of {period:.3f} s (grey "
+        f"line: one period)\n"
         f"{title_of(run, cfg)}; dashed: standing pose; dotted: before clipping to the joint "
         "range", fig, 10), fontsize=10)
     return fig

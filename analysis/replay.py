@@ -6,7 +6,7 @@ check interval, so that the numbers are the same physics:
 
     target_k = clip(center + f(k dt), ctrlrange),  k = 0 .. T-1      (Eq. 1, as evaluate.py)
 
-For T = the learning episode's steps the targets equal the logged `best.ctrl` bitwise, and
+For T = the learning episode's steps the targets equal the logged `gait.targets` bitwise, and
 the distance equals the logged `distance[g, i]`.
 """
 

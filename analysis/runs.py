@@ -90,13 +90,15 @@ def candidate(run: Run, generation: int | None = None, index: int | None = None)
         raise AnalysisError(f"--index: expected 0 to {p_count - 1} (population of "
                             f"{p_count}), got {index}")
     is_best = best is not None and (best.generation, best.index) == (generation, index)
+    is_gait = gait is not None and (gait.generation, gait.index) == (generation, index)
     return Candidate(
         generation=generation, index=index, genome=run.genomes[generation, index].copy(),
         cost=float(run.costs[generation, index]), terms=run.terms[generation, index].copy(),
         distance=float(run.distance[generation, index]),
         fell=bool(run.fell[generation, index]), diverged=bool(run.diverged[generation, index]),
-        is_best=is_best, joint_params=best.joint_params.copy() if is_best else None,
-        is_gait=gait is not None and (gait.generation, gait.index) == (generation, index))
+        is_best=is_best, is_gait=is_gait,
+        joint_params=gait.joint_params.copy() if is_gait and gait.joint_params is not None
+        else None)
 
 
 def find_run_files(paths: list[str]) -> tuple[list[Path], list[Path]]:

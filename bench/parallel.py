@@ -23,7 +23,7 @@
    the driver does (control broadcast + Scatterv + error gather + Gatherv), popsize 24.
 
 4. The master's own work per generation, as a function of popsize P: the driver's ask ->
-   tell -> best record -> RunWriter.append (durable, as the driver) in one process on the
+   tell -> RunWriter.append (durable, as the driver) in one process on the
    real Master, with random costs (no evaluation).
 
 From 3 and 4, on paper: with one candidate per rank (P = N) and synchronous generations,
@@ -210,9 +210,9 @@ class _NoCluster:
 
 def master_work(scratch: Path, *, durable: bool, generations: int = 12
                 ) -> dict[int, dict[str, float]]:
-    """Median seconds per generation of the master's own work, per popsize: CMA-ES ask + tell,
-    the best record (on an improvement), RunWriter.append (durable, as the driver's; with a
-    new best every 4th generation, whose append also rewrites the best slots)."""
+    """Median seconds per generation of the master's own work, per popsize: CMA-ES ask + tell
+    and RunWriter.append (durable, as the driver's; the best so far is derived from the rows,
+    so every append writes the same)."""
     from evogen_dist.driver import Master
     from evogen_dist.stopping import StopRequest
     from evogen_dist.schedule import make_es
@@ -226,8 +226,7 @@ def master_work(scratch: Path, *, durable: bool, generations: int = 12
         rng = np.random.default_rng(p)
         path = scratch / f"master-{p}.h5"
         writer = RunWriter.create(path, master.header(), overwrite=True, durable=durable)
-        t: dict[str, list[float]] = {k: [] for k in ("cma", "cma_cpu", "best_record", "append",
-                                                      "append_with_best", "total")}
+        t: dict[str, list[float]] = {k: [] for k in ("cma", "cma_cpu", "append", "total")}
         started = time.perf_counter()
         for g in range(generations + 2):
             t0, c0 = time.perf_counter(), time.thread_time()
@@ -236,27 +235,19 @@ def master_work(scratch: Path, *, durable: bool, generations: int = 12
             costs = rng.random(p) + (10.0 if g % 4 else 1.0 / (g + 1))
             es.tell(asked, costs.tolist())
             t1, c1 = time.perf_counter(), time.thread_time()
-            i = int(np.argmin(costs))
-            improved = None
-            if g % 4 == 0:
-                improved = master.best_record(g, i, x[i], float(costs[i]),
-                                              np.zeros(master.n_terms))
-            t2 = time.perf_counter()
             writer.append(Generation(
                 genomes=x, costs=costs, terms=np.zeros((p, master.n_terms)),
                 diverged=np.zeros(p, bool), fell=np.zeros(p, bool), distance=np.zeros(p),
                 eval_time_s=np.zeros(p), rank=np.zeros(p, np.int32),
                 mean=np.asarray(es.mean, dtype=np.float64), sigma=float(es.sigma),
-                wall_time_s=0.0, elapsed_s=time.perf_counter() - started), improved)
-            t3 = time.perf_counter()
+                wall_time_s=0.0, elapsed_s=time.perf_counter() - started))
+            t2 = time.perf_counter()
             if g < 2:
                 continue  # warm-up
             t["cma"].append(t1 - t0)
             t["cma_cpu"].append(c1 - c0)
-            t["append_with_best" if improved else "append"].append(t3 - t2)
-            t["total"].append(t3 - t0)
-            if improved:
-                t["best_record"].append(t2 - t1)
+            t["append"].append(t2 - t1)
+            t["total"].append(t2 - t0)
         writer.set_status("finished", "bench")
         writer.close()
         master.evaluator.close()
@@ -267,9 +258,7 @@ def master_work(scratch: Path, *, durable: bool, generations: int = 12
         result[p]["typical_s"] = result[p]["cma_cpu_s"] + result[p]["append_s"]
         print(f"  master work, durable={durable}, popsize {p}: cma "
               f"{result[p]['cma_cpu_s'] * 1e3:.1f} ms CPU, append "
-              f"{result[p]['append_s'] * 1e3:.1f} ms ({result[p]['append_with_best_s'] * 1e3:.1f}"
-              f" with a new best, best record {result[p]['best_record_s'] * 1e3:.1f} ms)",
-              file=sys.stderr)
+              f"{result[p]['append_s'] * 1e3:.1f} ms", file=sys.stderr)
     return result
 
 

@@ -34,10 +34,19 @@ from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered, RankUnrespo
 from evogen_dist.config import Config
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluator
-from evogen_dist.gait_choice import choose_gait, validation_starts
+from evogen_dist.gait_choice import GaitChoice, choose_gait, validation_starts
 from evogen_dist.progress import Progress, describe_legs
 from evogen_dist.resume import check_replayed, check_resumable
-from evogen_dist.runlog import Best, Gait, Generation, Run, RunHeader, RunWriter
+from evogen_dist.runlog import (
+    OPEN_LOOP,
+    BodyRecord,
+    Gait,
+    Generation,
+    LegRecord,
+    Run,
+    RunHeader,
+    RunWriter,
+)
 from evogen_dist.schedule import make_es, prior_switch, pycma_seed
 from evogen_dist.stopping import StopRequest
 
@@ -83,16 +92,23 @@ class Master:
             command=self.command, n_ranks=self.cluster.size, hosts=self.cluster.hosts,
             versions=versions(self.cluster),
             start_time=datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            legs=tuple((leg.name, tuple(c.joint_names[j] for j in leg.joints), leg.side)
-                       for leg in c.legs))
+            body=BodyRecord(
+                legs=tuple(LegRecord(leg.name, tuple(c.joint_names[j] for j in leg.joints),
+                                     leg.side) for leg in c.legs),
+                joint_axes=c.joint_axes, center=c.center, joint_range=c.joint_range,
+                root_qposadr=c.root_qposadr, standing_height=c.standing_height,
+                body_length=c.body_length, mass=c.mass),
+            controller_law=OPEN_LOOP)
 
-    def best_record(self, generation: int, index: int, genome: NDArray, cost: float,
-                    terms: NDArray) -> Best:
+    def gait_record(self, choice: GaitChoice, genome: NDArray) -> Gait:
+        """The gait as the run file records it: choice, genome (D,) and what replays it."""
         params = self.evaluator.signal_params(genome)
-        joint_params = np.column_stack([params, self.creature.center])
-        ctrl = self.evaluator.targets(genome, self.evaluator.n_steps)
-        return Best(generation=generation, index=index, genome=genome.copy(), cost=cost,
-                    terms=terms.copy(), joint_params=joint_params, ctrl=ctrl)
+        return Gait(generation=choice.generation, index=choice.index,
+                    validated=choice.validated, tried=choice.tried, genome=genome.copy(),
+                    joint_params=np.column_stack([params, self.creature.center]),
+                    targets=self.evaluator.targets(genome, self.evaluator.n_steps),
+                    init_qpos=self.creature.init_qpos, init_qvel=self.creature.init_qvel,
+                    actuator_joints=self.creature.joint_names, controller_law=OPEN_LOOP)
 
     def evaluate(self, genomes: NDArray, generation: int) -> Gathered:
         """Collective: every rank evaluates its share of genomes (P, D), within the
@@ -112,8 +128,6 @@ class Master:
         if logged is not None and n_logged:
             progress.elapsed_before = float(logged.elapsed_s[-1])
             self.slowest_generation = float(logged.wall_time_s.max())
-        self.best = logged.best if logged is not None else None
-        best_cost = self.best.cost if self.best is not None else math.inf
         genome_map = self.evaluator.genome_map
         # The switch belongs to the run as started (the header keeps that config), so a resume
         # with more generations replays the logged ones unchanged.
@@ -153,19 +167,14 @@ class Master:
             es.tell(asked, ev.costs.tolist())
             wall = time.perf_counter() - started
             self.slowest_generation = max(self.slowest_generation, wall)
-            i_best = int(np.argmin(ev.costs))
-            improved = None
-            if ev.costs[i_best] < best_cost and not ev.diverged[i_best]:
-                best_cost = float(ev.costs[i_best])
-                improved = self.best = self.best_record(generation, i_best, candidates[i_best],
-                                                        best_cost, ev.terms[i_best])
             record = Generation(
                 genomes=candidates, costs=ev.costs, terms=ev.terms, diverged=ev.diverged,
                 fell=ev.fell, distance=ev.distance, eval_time_s=ev.eval_time_s,
                 rank=gathered.rank, mean=np.asarray(es.gp.pheno(es.mean), dtype=np.float64),
                 sigma=float(es.sigma), wall_time_s=wall, elapsed_s=progress.elapsed())
-            writer.append(record, improved)
+            writer.append(record)
             history.append(record)
+            best_cost = writer.best.cost if writer.best is not None else math.inf
             log.info(progress.line(generation, evaluations + len(candidates), ev,
                                    float(es.sigma), best_cost, wall))
             generation += 1
@@ -182,14 +191,15 @@ class Master:
             if o.max_wall_time and progress.elapsed() >= o.max_wall_time:
                 reason = "max_wall_time"
                 break
-        gait = self.choose_gait(history)
-        if gait is not None:
-            writer.set_gait(gait)
+        choice = self.choose_gait(history)
+        if choice is not None:
+            writer.set_gait(self.gait_record(choice,
+                                             history[choice.generation].genomes[choice.index]))
         writer.set_status("finished", reason)
-        self.summary(writer, reason, gait)
+        self.summary(writer, reason, choice)
         return EXIT_OK
 
-    def choose_gait(self, history: list[Generation]) -> Gait | None:
+    def choose_gait(self, history: list[Generation]) -> GaitChoice | None:
         """The run's gait (evogen_dist/gait_choice.py), on rank 0 alone."""
         if not history:
             return None
@@ -202,8 +212,8 @@ class Master:
                            np.stack([h.costs for h in history]),
                            np.stack([h.diverged for h in history]))
 
-    def summary(self, writer: RunWriter, reason: str, gait: Gait | None) -> None:
-        best = self.best
+    def summary(self, writer: RunWriter, reason: str, gait: GaitChoice | None) -> None:
+        best = writer.best
         if best is None or gait is None:
             log.info("finished (%s); no candidate without divergence", reason)
             return

@@ -14,12 +14,23 @@ genomes and the config.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist.evaluate import Evaluator, build_simulator
 from evogen_dist.judge import Limits, judge
-from evogen_dist.runlog import Gait
+
+
+@dataclass(frozen=True)
+class GaitChoice:
+    """Which logged candidate is the run's gait, and how it was chosen."""
+
+    generation: int
+    index: int  # in that generation's population
+    validated: bool  # it passed the long validation episodes (else: the lowest cost)
+    tried: int  # candidates replayed to choose it
 
 
 def ranked(costs: NDArray, diverged: NDArray, k: int) -> list[tuple[int, int]]:
@@ -37,7 +48,7 @@ def validation_starts(evaluator: Evaluator) -> list[NDArray]:
 
 
 def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
-                diverged: NDArray) -> Gait | None:
+                diverged: NDArray) -> GaitChoice | None:
     """The run's gait among its logged candidates: genomes (G, P, D), costs and diverged
     (G, P); None if every candidate diverged."""
     cfg, creature = evaluator.cfg, evaluator.creature
@@ -46,7 +57,7 @@ def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
     if not candidates:
         return None
     if v.candidates == 0:
-        return Gait(*candidates[0], validated=False, tried=0)
+        return GaitChoice(*candidates[0], validated=False, tried=0)
     sim = build_simulator(cfg, evaluator.model, root_qposadr=creature.root_qposadr,
                           standing_height=creature.standing_height, early_stop=True,
                           work=False)
@@ -58,5 +69,5 @@ def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
         ctrl = evaluator.targets(genomes[g, i], n_steps)
         if all(judge(sim.run(start, ctrl, states=states), body_length=creature.body_length,
                      mass=creature.mass, limits=limits).passed for start in starts):
-            return Gait(g, i, validated=True, tried=tried)
-    return Gait(*candidates[0], validated=False, tried=len(candidates))
+            return GaitChoice(g, i, validated=True, tried=tried)
+    return GaitChoice(*candidates[0], validated=False, tried=len(candidates))

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist.config import Config, ConfigError, OptimizerConfig, from_yaml
-from evogen_dist.runlog import Run, RunHeader, open_run
+from evogen_dist.runlog import Run, RunHeader, check_resumable_schema, open_run
 
 log = logging.getLogger("evogen_dist")
 
@@ -111,6 +111,7 @@ def resumed_config(cfg: Config, overrides: list[str]) -> Config:
 
     Raises ConfigError when an override would change the problem being solved."""
     with open_run(cfg.resume) as logged:
+        check_resumable_schema(logged)
         stored = from_yaml(logged.config_yaml)
     stored = replace(stored, resume=cfg.resume)
     for override in overrides:

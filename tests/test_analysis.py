@@ -28,6 +28,7 @@ pytestmark = pytest.mark.integration  # every test reads runs made by real mpiru
 ANALYZE = str(BIN / "evogen-analyze")
 TINY = ["optimizer.popsize=6", "optimizer.max_generations=3", "sim.duration=0.5"]
 SWEEP = [("per_joint", 0, None), ("per_joint", 1, None), ("mirrored", 0, 2), ("mirrored", 1, None)]
+SCHEMA_1_FILE = Path(__file__).parent / "data" / "schema1_quadruped.h5"  # evogen-dist 9ba13ea
 
 
 def analyze(*args: str, env: dict | None = None, timeout: float = 180
@@ -155,45 +156,77 @@ def plain_replay(run, ctrl: np.ndarray, n_steps: int) -> float:
 
 
 def test_test_over_the_learning_episode_equals_the_log_and_mj_step(run_path, run):
-    best = run.best
+    gait = run.gait  # what `test` replays by default
     proc = analyze("test", run_path, "--seconds", run.header.duration, "--json")
     assert proc.returncode in (0, 1), proc.stderr
     result = json.loads(proc.stdout)
-    logged = run.distance[best.generation, best.index]
+    logged = run.distance[gait.generation, gait.index]
     assert result["distance_m"] == logged  # bitwise: the same physics
     n_steps = round(result["simulated_s"] / run.header.timestep)
     assert n_steps <= run.header.n_ctrl_steps
-    assert plain_replay(run, best.ctrl, n_steps) == logged
+    assert plain_replay(run, gait.targets, n_steps) == logged
     assert result["planned_s"] == pytest.approx(run.header.duration)
-    assert (result["generation"], result["index"]) == (best.generation, best.index)
+    assert (result["generation"], result["index"]) == (gait.generation, gait.index)
 
 
-def test_continued_signal_equals_the_logged_ctrl(run):
+def test_continued_signal_equals_the_logged_targets(run):
     from evogen_dist.analysis import body, replay, runs
     from evogen_dist.creatures import build_creature
 
     cfg = runs.config(run)
     b = body.body_of(run, cfg)
-    ctrl = replay.reference_ctrl(run.best.joint_params, n_steps=run.header.n_ctrl_steps,
+    ctrl = replay.reference_ctrl(run.gait.joint_params, n_steps=run.header.n_ctrl_steps,
                                  timestep=b.timestep, signal=cfg.signal,
                                  actuator_joint=b.actuator_joint, ctrl_range=b.ctrl_range)
-    np.testing.assert_array_equal(ctrl, run.best.ctrl)
+    np.testing.assert_array_equal(ctrl, run.gait.targets)
     # the replay clips where the learning did: the creature's joint ranges, as built
     creature = build_creature(cfg.creature, timestep=cfg.sim.timestep)
     np.testing.assert_array_equal(b.ctrl_range, creature.joint_range[b.actuator_joint])
 
 
-def test_body_from_the_file_matches_the_creature(run):
-    from evogen_dist.analysis import body, runs
-    from evogen_dist.creatures import build_creature
-
-    cfg = runs.config(run)
-    b = body.body_of(run, cfg)
-    creature = build_creature(cfg.creature, timestep=cfg.sim.timestep)
+def _assert_body_is_the_creatures(b, creature) -> None:
     assert b.body_length == creature.body_length
     assert b.mass == creature.mass and b.standing_height == creature.standing_height
     assert b.legs == creature.legs and b.root_qposadr == creature.root_qposadr
     np.testing.assert_array_equal(b.joint_axes, creature.joint_axes)
+
+
+def test_body_from_the_file_is_the_creature_as_built(run):
+    from evogen_dist.analysis import body, runs
+    from evogen_dist.creatures import build_creature
+
+    cfg = runs.config(run)
+    assert run.header.body is not None  # schema 2 logs the description: nothing re-derived
+    creature = build_creature(cfg.creature, timestep=cfg.sim.timestep)
+    _assert_body_is_the_creatures(body.body_of(run, cfg), creature)
+
+
+def test_a_schema_1_files_body_is_re_derived_as_the_creature_was_built():
+    from evogen_dist.analysis import body, runs
+    from evogen_dist.creatures import build_creature
+
+    old = open_run(SCHEMA_1_FILE)
+    cfg = runs.config(old)
+    assert old.header.body is None
+    creature = build_creature(cfg.creature, timestep=cfg.sim.timestep)
+    _assert_body_is_the_creatures(body.body_of(old, cfg), creature)
+
+
+@pytest.mark.parametrize("command", [["summary"], ["test", "--seconds", "0.5", "--json"],
+                                     ["figures", "--only", "convergence,trajectories"]])
+def test_evogen_analyze_reads_a_schema_1_file(command, tmp_path):
+    extra = ["-o", str(tmp_path)] if command[0] == "figures" else []
+    proc = analyze(*command, SCHEMA_1_FILE, *extra)
+    assert proc.returncode in (0, 1), proc.stderr  # 1: the test's verdict, not an error
+    if command[0] == "test":
+        result = json.loads(proc.stdout)
+        gait = open_run(SCHEMA_1_FILE).gait
+        assert (result["generation"], result["index"]) == (gait.generation, gait.index)
+        assert result["distance_m"] == open_run(SCHEMA_1_FILE).distance[gait.generation,
+                                                                         gait.index]
+    if command[0] == "figures":
+        assert sorted(p.name for p in tmp_path.iterdir()) == [
+            "convergence.pdf", "convergence.png", "trajectories.pdf", "trajectories.png"]
 
 
 def test_any_logged_candidate_replays_to_its_logged_distance(sweep):

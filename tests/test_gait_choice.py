@@ -10,8 +10,7 @@ from conftest import compose_config
 from evogen_dist import signals
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluator, build_simulator
-from evogen_dist.runlog import Gait
-from evogen_dist.gait_choice import choose_gait, ranked
+from evogen_dist.gait_choice import GaitChoice, choose_gait, ranked
 
 
 def test_ranked_orders_by_cost_skips_the_diverged_and_keeps_ties_in_log_order():
@@ -68,16 +67,16 @@ def test_the_gait_is_the_cheapest_candidate_that_replays_stable(limits, validate
     assert bool(passing) == validated
     if validated:
         assert passing[0] > 0, "the cheapest passes: the order would not be tested"
-        assert gait == Gait(*order[passing[0]], validated=True, tried=passing[0] + 1)
+        assert gait == GaitChoice(*order[passing[0]], validated=True, tried=passing[0] + 1)
     else:
-        assert gait == Gait(*order[0], validated=False, tried=5)
+        assert gait == GaitChoice(*order[0], validated=False, tried=5)
 
 
 def test_no_validation_or_no_candidate():
     ev = evaluator("validation.candidates=0")
     genomes, costs, diverged = logged_run(ev)
     g, i = np.unravel_index(np.argmin(costs), costs.shape)
-    assert choose_gait(ev, genomes, costs, diverged) == Gait(int(g), int(i), False, 0)
+    assert choose_gait(ev, genomes, costs, diverged) == GaitChoice(int(g), int(i), False, 0)
     assert choose_gait(ev, genomes, costs, np.ones_like(diverged)) is None
 
 
@@ -91,6 +90,6 @@ def test_without_perturbed_starts_the_nominal_start_is_replayed():
     order = ranked(costs, diverged, 3)
     passing = [k for k, (g, i) in enumerate(order)
                if replays_stable(ev, genomes[g, i], ev.cfg.validation, nominal)]
-    expected = (Gait(*order[passing[0]], True, passing[0] + 1) if passing
-                else Gait(*order[0], False, 3))
+    expected = (GaitChoice(*order[passing[0]], True, passing[0] + 1) if passing
+                else GaitChoice(*order[0], False, 3))
     assert gait == expected

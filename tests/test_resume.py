@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -125,6 +127,17 @@ def test_resume_of_garbage_or_missing_file_is_one_line(tmp_path):
     assert garbage.read_bytes() == b"not hdf5 at all" * 100
 
 
+def test_resume_of_a_schema_1_file_is_refused_in_one_line_and_touches_nothing(tmp_path):
+    old = tmp_path / "old.h5"
+    shutil.copy(Path(__file__).parent / "data" / "schema1_quadruped.h5", old)
+    before = old.read_bytes()
+    proc = run_cli([f"resume={old}"], timeout=60)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"{old}: schema 'evogen-dist/1' is read, not resumed" in lines[0]
+    assert "evogen-analyze" in lines[0] and old.read_bytes() == before
+
+
 def test_resume_of_a_run_with_other_cost_terms_is_one_line_and_touches_nothing(tmp_path):
     """A file whose cost terms are not this version's (as from an older evogen-dist, here
     made by renaming one) is refused before the resume rewrites anything."""
@@ -148,7 +161,10 @@ def test_resume_under_other_physics_versions_is_refused_unless_insisted(tmp_path
     is refused in one line naming both, before the file is touched; with
     run.allow_other_versions=true it continues, says so, and says where it continues from."""
     path = tmp_path / "run.h5"
-    killed_after(path, 2)
+    proc = start(path)
+    wait_for_generations(path, 2, proc)
+    os.killpg(proc.pid, signal.SIGTERM)  # a clean stop: a closed file, which h5py may edit
+    proc.wait(timeout=60)
     with h5py.File(path, "a") as f:
         versions = json.loads(f.attrs["versions"])
         f.attrs["versions"] = json.dumps({**versions, "mujoco": "4.0.0", "numpy": "1.0"})

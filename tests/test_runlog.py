@@ -1,7 +1,7 @@
 """Tests of the run log on real HDF5 files: round trip, live reading, kill -9, corrupt files.
 
 Some tests run a writer or a reader in a subprocess; those import this module for the same
-deterministic generations (`make_generation`, `make_best`), so every value can be checked
+deterministic generations (`make_generation`, `make_gait`), so every value can be checked
 exactly.
 """
 
@@ -10,35 +10,42 @@ from __future__ import annotations
 import json
 import os
 import random
+import resource
 import shutil
 import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 
-from evogen_dist import runlog
 from evogen_dist.runlog import (
+    LEGACY_SCHEMA,
     SCHEMA,
-    Best,
+    BodyRecord,
     Gait,
     Generation,
+    LegRecord,
     Run,
     RunHeader,
     RunLogError,
     RunWriter,
+    Site,
+    best_so_far,
     open_run,
 )
 
 P, D, K, J, NU, T = 6, 5, 3, 4, 3, 50  # popsize, genome, terms, joints, actuators, steps
 TERMS = ("distance", "jump", "fall")
+SCHEMA_1_FILE = Path(__file__).parent / "data" / "schema1_quadruped.h5"
 
 
 def make_header(**changes: object) -> RunHeader:
+    joints = tuple(f"joint{j}" for j in range(J))
     fields = {
         "config_yaml": "seed: 0\noptimizer:\n  popsize: 6\n",
         "model_xml": "<mujoco model='crab'><worldbody/></mujoco>",
@@ -46,8 +53,8 @@ def make_header(**changes: object) -> RunHeader:
         "genome_names": tuple(f"param{i}.joint{i % J}" for i in range(D)),
         "term_names": TERMS,
         "popsize": P,
-        "joint_names": tuple(f"joint{j}" for j in range(J)),
-        "actuator_joints": tuple(f"joint{j}" for j in range(NU)),
+        "joint_names": joints,
+        "actuator_joints": joints[:NU],
         "init_qpos": np.linspace(0.0, 1.0, 7 + J),
         "init_qvel": np.zeros(6 + J),
         "regulator": "atanh",
@@ -59,6 +66,11 @@ def make_header(**changes: object) -> RunHeader:
         "hosts": ("node1", "node2"),
         "versions": {"evogen-dist": "0.1.0", "h5py": h5py.__version__, "MPI": "MPICH 4.2"},
         "start_time": "2026-01-02T03:04:05+00:00",
+        "body": BodyRecord(
+            legs=(LegRecord("leg_l", joints[:2], 1), LegRecord("leg_r", joints[2:3], -1)),
+            joint_axes=np.eye(3)[np.arange(J) % 3], center=np.linspace(-0.5, 0.5, J),
+            joint_range=np.tile([-1.0, 1.0], (J, 1)), root_qposadr=0, standing_height=0.3,
+            body_length=0.56, mass=7.25),
     }
     return RunHeader(**{**fields, **changes})
 
@@ -67,7 +79,7 @@ def make_generation(g: int) -> Generation:
     rng = np.random.default_rng(g)
     return Generation(
         genomes=rng.random((P, D)),
-        costs=rng.random(P),
+        costs=rng.random(P) + 1.0 / (g + 1),
         terms=rng.random((P, K)),
         diverged=rng.random(P) < 0.2,
         fell=rng.random(P) < 0.3,
@@ -81,33 +93,23 @@ def make_generation(g: int) -> Generation:
     )
 
 
-def improves(g: int) -> bool:
-    """Whether the best improves at generation g (the writers below pass a Best then)."""
-    return g % 3 == 0
-
-
-def make_best(g: int) -> Best:
-    rng = np.random.default_rng(10_000 + g)
-    return Best(
-        generation=g,
-        index=g % P,
-        genome=rng.random(D),
-        cost=1.0 / (g + 1),
-        terms=rng.random(K),
-        joint_params=rng.random((J, 5)),
-        ctrl=rng.random((T, NU)),
-    )
-
-
-def expected_best(n_generations: int) -> Best | None:
-    improved = [g for g in range(n_generations) if improves(g)]
-    return make_best(improved[-1]) if improved else None
+def make_gait(g: int, i: int, header: RunHeader | None = None, **changes: object) -> Gait:
+    header = header or make_header()
+    rng = np.random.default_rng(20_000 + g)
+    fields = dict(
+        generation=g, index=i, validated=True, tried=3, genome=make_generation(g).genomes[i],
+        joint_params=rng.random((J, 5)), targets=rng.random((T, NU)),
+        init_qpos=header.init_qpos, init_qvel=header.init_qvel,
+        actuator_joints=header.actuator_joints, controller_law=header.controller_law,
+        controller={name: rng.random(shape)
+                    for name, shape in header.controller_shapes.items()})
+    return Gait(**{**fields, **changes})
 
 
 def write_run(path: Path, n_generations: int, *, finish: bool = True) -> None:
     with RunWriter.create(path, make_header(), overwrite=True) as writer:
         for g in range(n_generations):
-            writer.append(make_generation(g), make_best(g) if improves(g) else None)
+            writer.append(make_generation(g))
         if finish:
             writer.set_status("finished", "max_generations reached")
 
@@ -119,13 +121,15 @@ def assert_run_matches(run: Run, n_generations: int) -> None:
         expected, got = make_generation(g), run.generation(g)
         for name in expected.__dataclass_fields__:
             np.testing.assert_array_equal(getattr(got, name), getattr(expected, name), name)
-    best = expected_best(n_generations)
-    if best is None:
+    if n_generations == 0:
         assert run.best is None
-    else:
-        assert run.best is not None
-        for name in best.__dataclass_fields__:
-            np.testing.assert_array_equal(getattr(run.best, name), getattr(best, name), name)
+        return
+    rows = [make_generation(g) for g in range(n_generations)]
+    curve, where = best_so_far(np.stack([r.costs for r in rows]),
+                               np.stack([r.diverged for r in rows]))
+    np.testing.assert_array_equal(run.best_cost, curve)
+    assert (run.best.generation, run.best.index) == where
+    np.testing.assert_array_equal(run.best.genome, rows[where[0]].genomes[where[1]])
 
 
 # -- subprocess bodies ---------------------------------------------------------------------
@@ -144,33 +148,58 @@ def run_python(function: str, *args: object) -> subprocess.Popen[str]:
     return subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
 
 
-def writer_main(path: str, n_total: str, pause_s: str) -> None:
-    """Create or resume `path`, then append up to n_total generations, reporting each."""
+def writer_main(path: str, n_total: str, pause_s: str, host: str = "") -> None:
+    """Create or resume `path`, then append up to n_total generations, reporting each. With
+    `host`, the writer is on that host, behind a file system that shares no locks."""
+    site = Site(host=host, shares_locks=False) if host else Site()
     print("start", flush=True)
     if Path(path).exists():
-        writer, _ = RunWriter.resume(path)
+        writer, _ = RunWriter.resume(path, site=site)
     else:
-        writer = RunWriter.create(path, make_header())
+        writer = RunWriter.create(path, make_header(), site=site)
     print("ready", writer.n_generations, flush=True)
     with writer:
         for g in range(writer.n_generations, int(n_total)):
-            writer.append(make_generation(g), make_best(g) if improves(g) else None)
+            writer.append(make_generation(g))
             print("appended", g, flush=True)
             time.sleep(float(pause_s))
         writer.set_status("finished", "done")
 
 
+def _die_at_the_next_fsync() -> None:
+    """kill -9 of this process at its next fsync: in an append, once its rows are flushed and
+    before the commit; in set_gait, once the gait's values are flushed and before its choice."""
+    os.fsync = lambda fd: os.kill(os.getpid(), signal.SIGKILL)
+
+
 def crash_mid_generation_main(path: str) -> None:
-    """Append 3 generations, write the rows of a 4th but not its counter, and die."""
+    """Append 3 generations, then die with the 4th's rows written but not its counter."""
     writer = RunWriter.create(path, make_header())
     for g in range(3):
-        writer.append(make_generation(g), make_best(g) if improves(g) else None)
-    rows = runlog._checked_rows(make_generation(3), writer._header)
-    rows["best_cost"] = np.float64(0.0)
-    for name, value in rows.items():
-        runlog._append_row(writer._rows[name], 3, value)
-    writer._flush()
-    os._exit(0)
+        writer.append(make_generation(g))
+    _die_at_the_next_fsync()
+    writer.append(make_generation(3))
+
+
+def crash_mid_gait_main(path: str) -> None:
+    """Append 3 generations, then die with the gait's values written but not its choice."""
+    writer = RunWriter.create(path, make_header())
+    for g in range(3):
+        writer.append(make_generation(g))
+    _die_at_the_next_fsync()
+    writer.set_gait(make_gait(1, 2))
+
+
+def create_beyond_a_file_size_limit_main(path: str) -> None:
+    """RunWriter.create over `path` with a header larger than this process may write
+    (RLIMIT_FSIZE: the kernel's EFBIG, as a full disk's ENOSPC); report the error."""
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, 64 * 1024))
+    try:
+        RunWriter.create(path, make_header(assets={"big.stl": bytes(256 * 1024)}),
+                         overwrite=True)
+    except RunLogError as e:
+        print(e, flush=True)
 
 
 def reader_main(path: str, timeout_s: str) -> None:
@@ -203,14 +232,18 @@ def test_round_trip(tmp_path: Path) -> None:
         assert_run_matches(run, 7)
         header, expected = run.header, make_header()
         for name in expected.__dataclass_fields__:
-            np.testing.assert_array_equal(getattr(header, name), getattr(expected, name), name)
+            if name != "body":
+                np.testing.assert_array_equal(getattr(header, name), getattr(expected, name),
+                                              name)
+        for name in expected.body.__dataclass_fields__:
+            np.testing.assert_array_equal(getattr(header.body, name),
+                                          getattr(expected.body, name), name)
         assert header.assets == expected.assets
-        assert run.schema == SCHEMA
+        assert run.schema == SCHEMA == "evogen-dist/2"
         assert run.config_yaml == expected.config_yaml and run.model_xml == expected.model_xml
         np.testing.assert_array_equal(run.term("jump"), run.terms[:, :, 1])
         assert run.genomes.shape == (7, P, D) and run.rank.dtype == np.int32
-        np.testing.assert_array_equal(
-            run.best_cost, [make_best(g - g % 3).cost for g in range(7)])
+        assert run.gait is None and run.legacy_body is None
         assert (run.status, run.status_reason, run.state) == (
             "finished", "max_generations reached", "finished")
         assert not run.is_live
@@ -218,48 +251,116 @@ def test_round_trip(tmp_path: Path) -> None:
             run.term("speed")
 
 
-def test_the_gait_is_recorded_and_a_resume_drops_it(tmp_path: Path) -> None:
+def test_the_best_is_derived_from_the_rows_by_the_drivers_rule() -> None:
+    inf = np.inf
+    costs = np.array([[5.0, 4.0, 6.0],   # 4.0 becomes the best
+                      [3.0, 9.0, 1.0],   # its lowest, 1.0, diverged: no other candidate counts
+                      [4.0, 2.0, 2.0],   # a tie: the first of the lowest
+                      [2.0, 3.0, 7.0],   # 2.0 is not below 2.0: unchanged
+                      [inf, inf, inf]])
+    diverged = np.zeros_like(costs, bool)
+    diverged[1, 2] = True
+    curve, where = best_so_far(costs, diverged)
+    np.testing.assert_array_equal(curve, [4.0, 4.0, 2.0, 2.0, 2.0])
+    assert where == (2, 1)
+    curve, where = best_so_far(costs[1:2], diverged[1:2])
+    assert where is None and np.isnan(curve).all()
+
+
+def test_the_writer_and_the_reader_agree_on_the_best(tmp_path: Path) -> None:
     path = tmp_path / "run.h5"
     with RunWriter.create(path, make_header()) as writer:
+        for g in range(6):
+            writer.append(make_generation(g))
+            run = open_run(path)
+            assert (writer.best.generation, writer.best.index, writer.best.cost) == (
+                run.best.generation, run.best.index, run.best.cost)
+            np.testing.assert_array_equal(writer.best.terms, run.best.terms)
+    resumed, run = RunWriter.resume(path)
+    with resumed:
+        assert (resumed.best.generation, resumed.best.index) == (
+            run.best.generation, run.best.index)
+
+
+def test_the_gait_is_written_once_with_its_controller_and_a_resume_drops_it(
+        tmp_path: Path) -> None:
+    path = tmp_path / "run.h5"
+    header = make_header(controller_law="balance_pd", controller_shapes={"gains": (J, 2),
+                                                                          "reference": (3,)})
+    gait = make_gait(1, 4, header, validated=False, tried=16)
+    with RunWriter.create(path, header) as writer:
         for g in range(3):
-            writer.append(make_generation(g), make_best(g) if improves(g) else None)
+            writer.append(make_generation(g))
         assert open_run(path).gait is None  # not chosen yet
         with pytest.raises(ValueError, match="generation 3, index 0 is not a logged"):
-            writer.set_gait(Gait(3, 0, validated=True, tried=1))
+            writer.set_gait(make_gait(3, 0, header))
         with pytest.raises(ValueError, match="index 6"):
-            writer.set_gait(Gait(1, P, validated=True, tried=1))
-        writer.set_gait(Gait(1, 4, validated=False, tried=16))
+            writer.set_gait(replace(make_gait(1, 0, header), index=P))
+        with pytest.raises(ValueError, match=r"Gait.controller\[gains\] has shape"):
+            writer.set_gait(replace(gait, controller={**gait.controller,
+                                                      "gains": np.zeros((J, 3))}))
+        with pytest.raises(ValueError, match="controller_law is 'open_loop'"):
+            writer.set_gait(replace(gait, controller_law="open_loop"))
+        with pytest.raises(ValueError, match=r"Gait.targets has shape"):
+            writer.set_gait(replace(gait, targets=np.zeros((T, NU + 1))))
+        writer.set_gait(gait)
+        with pytest.raises(ValueError, match="the gait is written once"):
+            writer.set_gait(gait)
         writer.set_status("finished")
-    assert open_run(path).gait == Gait(1, 4, validated=False, tried=16)
+    run = open_run(path)
+    assert run.gait == gait
+    assert run.header.controller_law == "balance_pd"
+    assert run.header.controller_shapes == {"gains": (J, 2), "reference": (3,)}
     writer, logged = RunWriter.resume(path)  # a resume chooses again when it finishes
     with writer:
-        assert logged.gait == Gait(1, 4, validated=False, tried=16)
+        assert logged.gait == gait
         assert open_run(path).gait is None
-    with h5py.File(path, "a") as f:  # files from before the gait was recorded
-        del f["gait"]
-    assert open_run(path).gait is None and open_run(path).n_generations == 3
+        writer.set_gait(make_gait(2, 0, header))  # the new file's one gait
+    assert open_run(path).gait.generation == 2
+
+
+def test_an_open_loop_gait_has_no_controller_arrays(tmp_path: Path) -> None:
+    path = tmp_path / "run.h5"
+    with RunWriter.create(path, make_header()) as writer:
+        writer.append(make_generation(0))
+        writer.set_gait(make_gait(0, 1))
+    gait = open_run(path).gait
+    assert (gait.controller_law, gait.controller) == ("open_loop", {})
+    with h5py.File(path, "r") as f:
+        assert list(f["gait/controller"]) == [] and f["gait"].attrs["controller_law"] == (
+            "open_loop")
 
 
 def test_interchange_names(tmp_path: Path) -> None:
-    """The names other tools read, exactly as the issue fixes them."""
+    """The names other tools read, as docs/runlog.md lists them."""
     path = tmp_path / "run.h5"
-    write_run(path, 4)
+    with RunWriter.create(path, make_header()) as writer:
+        for g in range(4):
+            writer.append(make_generation(g))
+        writer.set_gait(make_gait(2, 3))
+        writer.set_status("finished")
     with h5py.File(path, "r") as f:
-        assert f.attrs["schema"] == "evogen-dist/1"
+        assert f.attrs["schema"] == "evogen-dist/2"
         assert f.attrs["config"] == make_header().config_yaml
         assert f.attrs["model_xml"] == make_header().model_xml
+        assert f.attrs["regulator"] == "atanh" and f.attrs["timestep"] == 0.002
+        assert f.attrs["duration"] == T * 0.002 and f.attrs["n_ctrl_steps"] == T
         assert f["genomes"].shape == (4, P, D) and f["costs"].shape == (4, P)
         assert f["genome_names"].shape == (D,)
-        best = f["best"]
-        assert best["genome"].shape == (D,) and best["cost"].shape == ()
-        assert best["joint_names"].shape == (J,) and best["joint_params"].shape == (J, 5)
-        assert best["joint_params"].attrs["columns"] == "a, omega, theta, lambda, center"
-        assert best.attrs["regulator"] == "atanh"
-        assert best["ctrl"].shape == (T, NU)
-        assert best["ctrl"].attrs["timestep"] == 0.002
-        assert best["ctrl"].attrs["duration"] == T * 0.002
-        assert best["actuator_joints"].shape == (NU,)
-        assert best["init_qpos"].shape == (7 + J,) and best["init_qvel"].shape == (6 + J,)
+        assert "best" not in f and "best_cost" not in f  # derived on read
+        creature = f["creature"]
+        assert creature["joint_names"].shape == (J,) and creature["joint_axes"].shape == (J, 3)
+        assert creature["actuator_joints"].shape == (NU,)
+        assert creature["init_qpos"].shape == (7 + J,) and creature["init_qvel"].shape == (6 + J,)
+        assert creature["center"].shape == (J,) and creature["joint_range"].shape == (J, 2)
+        assert json.loads(creature.attrs["legs"])[0] == ["leg_l", ["joint0", "joint1"], 1]
+        assert creature.attrs["root_qposadr"] == 0 and creature.attrs["mass"] == 7.25
+        gait = f["gait"]
+        assert list(gait["choice"][()]) == [2, 3, 1, 3]
+        assert gait["choice"].attrs["columns"] == "generation, index, validated, tried"
+        assert gait["genome"].shape == (D,) and gait["joint_params"].shape == (J, 5)
+        assert gait["joint_params"].attrs["columns"] == "a, omega, theta, lambda, center"
+        assert gait["targets"].shape == (T, NU) and gait["actuator_joints"].shape == (NU,)
         assert f["n_generations"][()] == 4
         assert f["distance"].attrs["units"] == "m"
 
@@ -286,6 +387,34 @@ def test_no_pickle_only_numbers_and_strings(tmp_path: Path) -> None:
     assert kinds == {"f", "i", "u", "b", "str"}
 
 
+# -- schema 1 --------------------------------------------------------------------------------
+
+
+def test_a_schema_1_file_is_read_and_its_derived_best_is_the_one_it_stored() -> None:
+    run = open_run(SCHEMA_1_FILE)  # 3 generations of 6, written by evogen-dist at 9ba13ea
+    assert (run.schema, run.n_generations, run.state) == (LEGACY_SCHEMA, 3, "finished")
+    with h5py.File(SCHEMA_1_FILE, "r") as f:
+        np.testing.assert_array_equal(run.best_cost, f["best_cost"][:])
+        assert (run.best.generation, run.best.index) == (f["best/generation"][()],
+                                                         f["best/index"][()])
+        np.testing.assert_array_equal(run.best.genome, f["best/genome"][()])
+        gait = run.gait
+        assert [gait.generation, gait.index, gait.validated, gait.tried] == list(f["gait"][()])
+        np.testing.assert_array_equal(gait.targets, f["best/ctrl"][()])  # the gait is the best
+        np.testing.assert_array_equal(gait.joint_params, f["best/joint_params"][()])
+        assert run.header.joint_names == tuple(f["best/joint_names"].asstr()[()])
+    assert run.header.body is None and run.legacy_body.legs[0][0] == "leg_fl"
+
+
+def test_a_schema_1_file_is_not_resumed(tmp_path: Path) -> None:
+    path = tmp_path / "old.h5"
+    shutil.copy(SCHEMA_1_FILE, path)
+    with pytest.raises(RunLogError, match="schema 'evogen-dist/1' is read, not resumed") as e:
+        RunWriter.resume(path)
+    assert str(path) in str(e.value) and "\n" not in str(e.value)
+    assert path.read_bytes() == SCHEMA_1_FILE.read_bytes()
+
+
 # -- live reading --------------------------------------------------------------------------
 
 
@@ -295,7 +424,7 @@ def test_reader_in_another_process_sees_a_consistent_prefix(tmp_path: Path) -> N
     with RunWriter.create(path, make_header()) as writer:
         reader = None
         for g in range(60):
-            writer.append(make_generation(g), make_best(g) if improves(g) else None)
+            writer.append(make_generation(g))
             if g + 1 in (5, 30):  # let the reader see the run at 5 and at 30 generations
                 reader = reader or run_python("reader_main", path, 60)
                 assert reader.stdout is not None
@@ -315,32 +444,36 @@ def test_reader_in_another_process_sees_a_consistent_prefix(tmp_path: Path) -> N
 def test_in_process_reader_sees_a_live_run(tmp_path: Path) -> None:
     path = tmp_path / "run.h5"
     with RunWriter.create(path, make_header()) as writer:
-        writer.append(make_generation(0), make_best(0))
+        writer.append(make_generation(0))
         run = open_run(path)
         assert (run.n_generations, run.state, run.is_live) == (1, "live", True)
         writer.append(make_generation(1))
         run.refresh()
         assert_run_matches(run, 2)
+    assert open_run(path).state == "interrupted"  # closed before it finished
 
 
 @pytest.mark.integration
 @pytest.mark.skipif(shutil.which("h5ls") is None, reason="h5ls (Debian hdf5-tools) not installed")
-def test_h5ls_lists_a_live_file(tmp_path: Path) -> None:
+def test_h5ls_needs_the_file_closed_and_python_reads_it_live(tmp_path: Path) -> None:
+    """What docs/runlog.md says of tools on a live file: the Debian h5ls (HDF5 1.10, no SWMR
+    option) refuses it; h5py with swmr=True reads it; once closed, h5ls lists it."""
     path = tmp_path / "run.h5"
     with RunWriter.create(path, make_header()) as writer:
         for g in range(3):
-            writer.append(make_generation(g), make_best(g) if improves(g) else None)
+            writer.append(make_generation(g))
         listing = subprocess.run(["h5ls", "-r", str(path)], capture_output=True, text=True,
                                  check=False)
-        assert listing.returncode == 0, listing.stdout + listing.stderr
-        assert f"Dataset {{3/Inf, {P}, {D}}}" in listing.stdout
-        assert "/best/ctrl" in listing.stdout
-        counter = subprocess.run(["h5ls", "-d", f"{path}/n_generations"], capture_output=True,
-                                 text=True, check=False)
-        assert counter.returncode == 0 and counter.stdout.split()[-1] == "3"
+        assert listing.returncode != 0 and "unable to open file" in listing.stderr
+        live = subprocess.run(
+            [sys.executable, "-c", "import h5py, sys; f = h5py.File(sys.argv[1], 'r', "
+             "swmr=True); print(f['n_generations'][()], f['genomes'].shape)", str(path)],
+            capture_output=True, text=True, check=False)
+        assert live.stdout.split() == ["3", "(3,", f"{P},", f"{D})"], live.stderr
         writer.set_status("finished")
-    finished = subprocess.run(["h5ls", "-r", str(path)], capture_output=True, check=False)
-    assert finished.returncode == 0
+    finished = subprocess.run(["h5ls", "-r", str(path)], capture_output=True, text=True,
+                              check=False)
+    assert finished.returncode == 0 and f"Dataset {{3/Inf, {P}, {D}}}" in finished.stdout
 
 
 # -- crashes and resume --------------------------------------------------------------------
@@ -358,7 +491,7 @@ def test_kill9_at_random_moments_loses_nothing_complete(tmp_path: Path) -> None:
     for _ in range(20):
         writer = run_python("writer_main", path, 1_000_000, 0.0)
         assert writer.stdout is not None and writer.stdout.readline().strip() == "start"
-        time.sleep(rng.uniform(0.0, 0.25))
+        time.sleep(rng.uniform(0.0, 1.0))  # create and resume take 0.1-0.4 s on a busy disk
         writer.send_signal(signal.SIGKILL)
         lines = writer.communicate()[0].split("\n")[:-1]  # the kill may cut the last one short
         assert writer.returncode == -signal.SIGKILL
@@ -381,7 +514,7 @@ def test_kill9_at_random_moments_loses_nothing_complete(tmp_path: Path) -> None:
     with writer_:
         assert run.n_generations >= committed
         g = run.n_generations
-        writer_.append(make_generation(g), make_best(g) if improves(g) else None)
+        writer_.append(make_generation(g))
         writer_.set_status("finished")
     assert_run_matches(open_run(path), g + 1)
     print(f"\n20 kills: {kills_before_ready} while creating or resuming, "
@@ -392,8 +525,11 @@ def test_resume_drops_the_unfinished_generation(tmp_path: Path) -> None:
     path = tmp_path / "run.h5"
     crashed = run_python("crash_mid_generation_main", path)
     crashed.communicate(timeout=30)
+    assert crashed.returncode == -signal.SIGKILL
     with h5py.File(path, "r", swmr=True) as f:
         assert (f["genomes"].shape[0], f["n_generations"][()]) == (4, 3)
+    with pytest.raises(OSError, match="already open for write"):
+        h5py.File(path, "r")  # HDF5's consistency flags, as the killed SWMR writer left them
     run = open_run(path)
     assert_run_matches(run, 3)
     assert run.state == "interrupted"
@@ -402,10 +538,29 @@ def test_resume_drops_the_unfinished_generation(tmp_path: Path) -> None:
     with writer:
         with h5py.File(path, "r", swmr=True) as f:
             assert f["genomes"].shape[0] == 3
-        writer.append(make_generation(3), make_best(3))
+        writer.append(make_generation(3))
         writer.set_status("finished")
     assert_run_matches(open_run(path), 4)
     assert open_run(path).status_reason == ""  # cleared by set_status("finished")
+    with h5py.File(path, "r") as f:  # closed: a plain open works again
+        assert f["n_generations"][()] == 4
+
+
+def test_a_gait_torn_by_a_kill_is_no_gait(tmp_path: Path) -> None:
+    path = tmp_path / "run.h5"
+    crashed = run_python("crash_mid_gait_main", path)
+    crashed.communicate(timeout=30)
+    assert crashed.returncode == -signal.SIGKILL
+    with h5py.File(path, "r", swmr=True) as f:  # the values are there, not the commit
+        np.testing.assert_array_equal(f["gait/genome"][()], make_generation(1).genomes[2])
+    run = open_run(path)
+    assert run.gait is None
+    assert_run_matches(run, 3)
+    writer, _ = RunWriter.resume(path)
+    with writer:
+        writer.set_gait(make_gait(1, 2))
+        writer.set_status("finished")
+    assert open_run(path).gait == make_gait(1, 2)
 
 
 def test_resume_of_a_cleanly_closed_run_continues_it(tmp_path: Path) -> None:
@@ -417,7 +572,7 @@ def test_resume_of_a_cleanly_closed_run_continues_it(tmp_path: Path) -> None:
     with writer:
         assert open_run(path).status_reason.startswith("resumed; before: interrupted")
         for g in range(4, 6):
-            writer.append(make_generation(g), make_best(g) if improves(g) else None)
+            writer.append(make_generation(g))
         writer.set_status("finished")
     assert_run_matches(open_run(path), 6)
 
@@ -426,62 +581,36 @@ def test_resume_refuses_a_live_run(tmp_path: Path) -> None:
     path = tmp_path / "run.h5"
     with RunWriter.create(path, make_header()) as writer:
         writer.append(make_generation(0))
+        with pytest.raises(RunLogError, match=f"is being written by process {os.getpid()}"):
+            RunWriter.resume(path)  # the lock keeps a second writer out, in this process too
         with pytest.raises(RunLogError, match="is being written by process"):
-            RunWriter.resume(path)
+            RunWriter.create(path, make_header(), overwrite=True)
+    assert_run_matches(open_run(path), 1)
 
 
 def test_writer_on_another_host_counts_as_gone_once_its_heartbeat_is_stale(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        tmp_path: Path) -> None:
+    """A writer on a host whose locks this one cannot see: the heartbeat is all there is."""
     path = tmp_path / "run.h5"
-    writer = run_python("writer_main", path, 1_000_000, 0.05)
+    writer = run_python("writer_main", path, 1_000_000, 0.05, "elsewhere")
     assert writer.stdout is not None
     for line in writer.stdout:
         if line.startswith("appended 2"):
             break
-    monkeypatch.setattr(runlog.socket, "gethostname", lambda: "elsewhere")
-    monkeypatch.setattr(runlog, "_STALE_AFTER_MIN_S", 1.0)
-    # a file system that shares no locks between the hosts: the heartbeat is all there is
-    monkeypatch.setattr(runlog, "_lock", lambda path: os.open(os.devnull, os.O_RDONLY))
-    assert open_run(path).state == "live"  # judged by the heartbeat alone
-    with pytest.raises(RunLogError, match="is being written on host"):
-        RunWriter.resume(path)  # the heartbeat moves: a live writer
+    here = Site(stale_after_min_s=1.0)
+    run = open_run(path, site=here)
+    assert (run.writer_host, run.state) == ("elsewhere", "live")  # by the heartbeat alone
+    with pytest.raises(RunLogError, match="is being written on host elsewhere"):
+        RunWriter.resume(path, site=here)  # the heartbeat moves: a live writer
+    with pytest.raises(RunLogError, match="on host elsewhere; a run file has one writer"):
+        RunWriter.create(path, make_header(), overwrite=True, site=here)
     writer.send_signal(signal.SIGKILL)
     writer.communicate()
-    resumed, run = RunWriter.resume(path)  # waits until the heartbeat is stale
+    started = time.monotonic()
+    resumed, run = RunWriter.resume(path, site=here)  # waits until the heartbeat is stale
     resumed.close()
-    assert run.n_generations >= 3
-
-
-def test_a_torn_best_falls_back_to_the_previous_one(tmp_path: Path) -> None:
-    path = tmp_path / "run.h5"
-    write_run(path, 7)  # bests at generations 0, 3, 6
-    with h5py.File(path, "r+") as f:
-        f["best/ctrl"][0, 0] += 1.0  # as if killed while rewriting the best
-    best = open_run(path).best
-    assert best is not None and best.generation == 3
-    np.testing.assert_array_equal(best.ctrl, make_best(3).ctrl)
-    with h5py.File(path, "r+") as f:
-        f["best_previous/genome"][0] += 1.0
-    assert open_run(path).best is None
-
-
-def test_a_file_left_flagged_by_a_crashed_writer_is_read_and_resumed(tmp_path: Path) -> None:
-    """HDF5's consistency flags, set as a crashed SWMR writer leaves them."""
-    path = tmp_path / "run.h5"
-    write_run(path, 4, finish=False)
-    fd = os.open(path, os.O_RDWR)
-    superblock = bytearray(os.pread(fd, 48, 0))
-    superblock[11] = 0b101  # write access | SWMR write access
-    superblock[44:] = runlog._lookup3(bytes(superblock[:44])).to_bytes(4, "little")
-    os.pwrite(fd, bytes(superblock), 0)
-    os.close(fd)
-    with pytest.raises(OSError, match="already open for write"):
-        h5py.File(path, "r")
-    assert_run_matches(open_run(path), 4)
-    writer, _ = RunWriter.resume(path)
-    writer.close()
-    with h5py.File(path, "r") as f:  # the rewritten file has its flags clear
-        assert f["n_generations"][()] == 4
+    assert run.n_generations >= 3 and time.monotonic() - started > 0.0
+    assert open_run(path, site=here).writer_host == here.host
 
 
 # -- broken files --------------------------------------------------------------------------
@@ -513,11 +642,11 @@ def test_another_schema_version(tmp_path: Path) -> None:
     path = tmp_path / "run.h5"
     write_run(path, 2)
     with h5py.File(path, "r+") as f:
-        f.attrs["schema"] = "evogen-dist/2"
+        f.attrs["schema"] = "evogen-dist/3"
     for attempt in (open_run, RunWriter.resume):
-        with pytest.raises(RunLogError, match="schema 'evogen-dist/2'") as error:
+        with pytest.raises(RunLogError, match="schema 'evogen-dist/3', this reader knows") as e:
             attempt(path)
-        assert str(path) in str(error.value)
+        assert str(path) in str(e.value)
 
 
 def test_another_hdf5_file(tmp_path: Path) -> None:
@@ -541,20 +670,14 @@ def test_create_refuses_an_existing_file(tmp_path: Path) -> None:
     assert path.read_bytes() == b"precious"
 
 
-def test_overwrite_replaces_only_once_the_new_file_is_complete(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_overwrite_replaces_only_once_the_new_file_is_complete(tmp_path: Path) -> None:
     path = tmp_path / "run.h5"
     path.write_bytes(b"precious")
-
-    def fail(file: h5py.File, header: RunHeader) -> None:
-        raise OSError(28, "No space left on device")
-
-    with monkeypatch.context() as patch:
-        patch.setattr(runlog, "_write_layout", fail)
-        with pytest.raises(RunLogError, match="No space left on device"):
-            RunWriter.create(path, make_header(), overwrite=True)
+    failed = run_python("create_beyond_a_file_size_limit_main", path)
+    message = failed.communicate(timeout=60)[0].strip()
+    assert message.startswith(f"{path}: cannot create: File too large (errno 27)"), message
     assert path.read_bytes() == b"precious"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]  # no temporary left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]  # no temporary, no lock
     RunWriter.create(path, make_header(), overwrite=True).close()
     assert open_run(path).n_generations == 0
 
@@ -572,12 +695,10 @@ def test_unwritable_path_is_a_one_line_error(tmp_path: Path) -> None:
 def test_wrong_shapes_are_refused_before_anything_is_written(tmp_path: Path) -> None:
     path = tmp_path / "run.h5"
     with RunWriter.create(path, make_header()) as writer:
-        writer.append(make_generation(0), make_best(0))
+        writer.append(make_generation(0))
         good = make_generation(1)
         with pytest.raises(ValueError, match=r"Generation\.costs has shape"):
             writer.append(Generation(**{**vars(good), "costs": np.zeros(P + 1)}))
-        with pytest.raises(ValueError, match=r"Best\.ctrl has shape"):
-            writer.append(good, Best(**{**vars(make_best(1)), "ctrl": np.zeros((T, NU + 1))}))
         assert writer.n_generations == 1
         writer.append(good)
     assert_run_matches(open_run(path), 2)
