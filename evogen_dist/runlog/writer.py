@@ -336,8 +336,8 @@ def _checked_gait(gait: Gait, header: RunHeader, n_generations: int
     for name, shape in gait_layout(header).items():
         value = np.asarray(values[name], np.float64)
         if value.shape != shape:
-            field = name.replace("controller/", "controller[") + (
-                "]" if name.startswith("controller/") else "")
+            array = name.removeprefix("controller/")
+            field = f"controller[{array}]" if array != name else name
             raise ValueError(f"Gait.{field} has shape {value.shape}, expected {shape}")
         checked[name] = value
     return checked
