@@ -125,6 +125,15 @@ class Reflex:
                       root_qposadr=creature.root_qposadr,
                       root_qveladr=int(model.jnt_dofadr[root_joint]), nq=model.nq)
 
+    def record(self, gains: NDArray) -> dict[str, NDArray]:
+        """The law's arrays for the run file's gait record (docs/feedback.md): one joint's
+        gains (J, G) and the constants that, with the logged creature, define the law."""
+        return {"gains": np.asarray(gains, dtype=np.float64), "attach": self.attach,
+                "side": self.side, "tick_steps": np.array(float(self.tick)),
+                "heading_clip": np.array(self.heading_clip),
+                "turn_rate": np.array(self.turn_rate),
+                "standing_height": np.array(self.standing_height)}
+
     def reference(self, starts: NDArray) -> tuple[NDArray, NDArray]:
         """What the law keeps of episodes' start states (B, nstate): the world-z rows of R0
         (B, 3) and the start yaws psi0 (B,)."""

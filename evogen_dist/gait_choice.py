@@ -15,13 +15,23 @@ genomes and the config.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist.evaluate import EpisodePlan, Evaluator, build_simulator
 from evogen_dist.judge import Limits, judge
-from evogen_dist.runlog import Gait
+
+
+@dataclass(frozen=True)
+class GaitChoice:
+    """Which logged candidate is the run's gait, and how it was chosen."""
+
+    generation: int
+    index: int  # in that generation's population
+    validated: bool  # it passed the long validation episodes (else: the lowest cost)
+    tried: int  # candidates replayed to choose it
 
 
 def ranked(costs: NDArray, diverged: NDArray, k: int) -> list[tuple[int, int]]:
@@ -39,7 +49,7 @@ def validation_starts(evaluator: Evaluator) -> list[NDArray]:
 
 
 def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
-                diverged: NDArray) -> Gait | None:
+                diverged: NDArray) -> GaitChoice | None:
     """The run's gait among its logged candidates: genomes (G, P, D), costs and diverged
     (G, P); None if every candidate diverged."""
     cfg, creature = evaluator.cfg, evaluator.creature
@@ -48,7 +58,7 @@ def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
     if not candidates:
         return None
     if v.candidates == 0:
-        return Gait(*candidates[0], validated=False, tried=0)
+        return GaitChoice(*candidates[0], validated=False, tried=0)
     sim = build_simulator(cfg, evaluator.model, root_qposadr=creature.root_qposadr,
                           standing_height=creature.standing_height, early_stop=True,
                           work=False)
@@ -61,8 +71,8 @@ def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
         if all(judge(episode, body_length=creature.body_length, mass=creature.mass,
                      limits=limits).passed
                for episode in _long_episodes(evaluator, sim, genomes[g, i], plans, states)):
-            return Gait(g, i, validated=True, tried=tried)
-    return Gait(*candidates[0], validated=False, tried=len(candidates))
+            return GaitChoice(g, i, validated=True, tried=tried)
+    return GaitChoice(*candidates[0], validated=False, tried=len(candidates))
 
 
 def _long_episodes(evaluator: Evaluator, sim, genome: NDArray, plans: list[EpisodePlan],

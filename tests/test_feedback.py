@@ -269,3 +269,18 @@ def test_gains_not_learned_are_zero():
     gains = ev.genome_map.to_gains(population(ev, n=1, spread=1.0)[0])
     assert np.all(gains[:, 2:] == 0) and np.any(gains[:, :2] != 0)
     assert not any(n.endswith((".k_heading", ".k_stride")) for n in ev.genome_map.names)
+
+
+@pytest.mark.integration
+def test_the_gait_record_holds_the_law(reflex_run):
+    from evogen_dist.analysis import body, runs
+    from evogen_dist.runlog import open_run
+
+    with open_run(reflex_run) as run:
+        gait, cfg = run.gait, runs.config(run)
+        b = body.body_of(run, cfg)
+        gmap = body.genome_map(run, cfg, b)
+        assert gait.controller_law == "reflex"
+        np.testing.assert_array_equal(gait.controller["gains"], gmap.to_gains(gait.genome))
+        assert gait.controller["attach"].shape == (len(b.joint_names), 3)
+        assert gait.controller["tick_steps"] == round(1 / (50 * cfg.sim.timestep))
