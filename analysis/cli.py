@@ -4,6 +4,7 @@
     evogen-analyze figures RUN.h5 -o DIR [--format png,pdf] [--only NAME,...]
     evogen-analyze compare SWEEP_DIR | RUN.h5 ... [-o DIR] [--by KEY,...]
     evogen-analyze test RUN.h5 [--seconds 60] [--generation G --index I] [thresholds] [--json]
+                        [--footfall DIAGRAM.png]
     evogen-analyze video RUN.h5 [-o gait.mp4] [--gif] [--filmstrip strip.png] [--seconds S]
     evogen-analyze view RUN.h5
     evogen-analyze watch RUN.h5 [--interval 5] [--once]
@@ -122,6 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--early-stop", action=argparse.BooleanOptionalAction, default=None,
                    help="stop at a fall (default: as the run's sim.early_stop)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.add_argument("--footfall", metavar="FILE",
+                   help="also write the replay's footfall (Hildebrand) diagram, .png, .pdf or "
+                        ".svg")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = sub.add_parser("video", help="render the gait offscreen: mp4, gif, filmstrip")
@@ -208,6 +212,10 @@ def _test(args: argparse.Namespace) -> int:
     from evogen_dist.analysis import replay, runs
     from evogen_dist.judge import Limits
 
+    diagram = Path(args.footfall) if args.footfall else None
+    if diagram is not None and diagram.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise UsageError(f"--footfall: expected a .png, .pdf or .svg file, got "
+                         f"{args.footfall!r}")
     run = runs.load(args.run)
     cand = runs.candidate(run, args.generation, args.index)
     limits = Limits.of(runs.config(run).validation, min_speed_bl=args.min_speed_bl,
@@ -216,6 +224,13 @@ def _test(args: argparse.Namespace) -> int:
     result = replay.run_test(run, cand, seconds=args.seconds, limits=limits,
                              early_stop=args.early_stop, progress=not args.no_progress)
     print(json.dumps(result.as_dict(), indent=2) if args.json else replay.format_test(result))
+    if diagram is not None and result.footfall is None:  # the test failed: no divergence
+        print(f"{PROG}: no footfall diagram: the replay diverged", file=sys.stderr)
+    elif diagram is not None:
+        from evogen_dist.analysis import footfall_diagram
+
+        print(footfall_diagram.write(result.footfall, diagram,
+                                     f"{runs.run_name(run)}: {cand.label}"), file=sys.stderr)
     return EXIT_OK if result.passed else EXIT_FAIL
 
 

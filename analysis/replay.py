@@ -13,7 +13,7 @@ the distance equals the logged `distance[g, i]`.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,6 +26,7 @@ from evogen_dist.rollout import Episode
 from evogen_dist.runlog import Run
 
 from evogen_dist.analysis.body import Body, body_of, joint_params as genome_joint_params
+from evogen_dist.analysis.footfall_report import FootfallReport, footfall_report, format_footfall
 from evogen_dist.analysis.runs import AnalysisError, Candidate, config
 
 
@@ -117,13 +118,16 @@ class GaitReport:
     learning_s: float  # the learning episode's duration
     checks: dict[str, bool] = field(default_factory=dict)
     limits: dict[str, float | bool | None] = field(default_factory=dict)
+    footfall: FootfallReport | None = None  # None if the replay diverged
 
     @property
     def passed(self) -> bool:
         return all(self.checks.values())
 
     def as_dict(self) -> dict:
-        return {**asdict(self), "passed": self.passed}
+        footfall = self.footfall.as_dict() if self.footfall else None
+        return {**asdict(replace(self, footfall=None)), "footfall": footfall,
+                "passed": self.passed}
 
 
 def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
@@ -138,9 +142,10 @@ def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
     ep, body = rep.episode, rep.body
     verdict = judge(ep, body_length=body.body_length, mass=body.mass, limits=limits)
     if ep.diverged:
-        yaw_change = turn_rate = None
+        yaw_change = turn_rate = footfall = None
     else:  # until the end: the heading of a fallen body is meaningless
         yaw_change, turn_rate = math.degrees(ep.heading), math.degrees(ep.turn_rate) * 60.0
+        footfall = footfall_report(body, rep.states, run.header.init_qpos)
     return GaitReport(
         run=str(run.path), candidate=cand.label, generation=cand.generation, index=cand.index,
         planned_s=rep.ctrl.shape[0] * rep.timestep, simulated_s=ep.simulated,
@@ -154,7 +159,8 @@ def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
         fall_time_s=ep.fall_time if ep.fell else None, diverged=ep.diverged,
         max_height_m=ep.max_height, work_j=ep.work, mass_kg=body.mass,
         cost_of_transport=verdict.cost_of_transport, logged_distance_m=cand.distance,
-        learning_s=run.header.duration, checks=verdict.checks, limits=asdict(limits))
+        learning_s=run.header.duration, checks=verdict.checks, limits=asdict(limits),
+        footfall=footfall)
 
 
 def format_test(result: GaitReport) -> str:
@@ -186,6 +192,8 @@ def format_test(result: GaitReport) -> str:
         f"  energy           work {r.work_j:.1f} J, cost of transport "
         f"{opt(r.cost_of_transport, '.3f')} (mass {r.mass_kg:.2f} kg)",
     ]
+    if r.footfall is not None:
+        lines += format_footfall(r.footfall.as_dict())
     limits = {
         "no divergence": "the simulation stays finite",
         "no fall": "fall allowed" if lim["allow_fall"] else "never falls",

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -62,13 +63,24 @@ def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
         return {**row, **FAILED, "error": f"evogen-analyze test exited {test.returncode}: "
                 f"{test.stderr.strip()[-300:]}"}
     report = json.loads(test.stdout)
-    return {**row, **{k: report[k] for k in REPORT_KEYS}}
+    return {**row, **{k: report[k] for k in REPORT_KEYS}, "pattern": pattern_of(report)}
+
+
+def pattern_of(report: dict) -> str | None:
+    """The footfall pattern the test classified ("trot", "walk (lateral sequence)",
+    "unclassified"); None if the replay diverged."""
+    footfall = report.get("footfall")
+    if footfall is None:
+        return None
+    variant = footfall["variant"]
+    return f"{footfall['pattern']} ({variant})" if variant else footfall["pattern"]
 
 
 REPORT_KEYS = ("speed_bl_s", "speed_m_s", "fell", "fall_time_s", "drift_ratio",
                "max_abs_yaw_deg", "cost_of_transport", "passed", "checks")
 # A run that did not finish: a failing row with nothing measured, and the error kept.
-FAILED = {**dict.fromkeys(REPORT_KEYS), "fell": False, "passed": False, "checks": {}}
+FAILED = {**dict.fromkeys(REPORT_KEYS), "fell": False, "passed": False, "checks": {},
+          "pattern": None}
 
 
 def _number(value: float | None, digits: int = 2) -> str:
@@ -90,8 +102,8 @@ def provenance(rows: list[dict]) -> str:
 def table(rows: list[dict]) -> str:
     """Markdown: one line per creature x sharing, means over seeds."""
     lines = ["| creature | sharing | seeds passing | speed (BL/s) | falls in 60 s | drift ratio "
-             "| largest yaw (deg) | cost of transport | time to learn (s) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| largest yaw (deg) | cost of transport | time to learn (s) | footfall pattern |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     groups: dict[tuple[str, str], list[dict]] = {}
     for row in sorted(rows, key=lambda r: (r["creature"], r["sharing"], r["seed"])):
         groups.setdefault((row["creature"], row["sharing"]), []).append(row)
@@ -115,8 +127,15 @@ def table(rows: list[dict]) -> str:
             f"{sum(r['fell'] for r in group)} | {mean_sd([r['drift_ratio'] for r in group])} | "
             f"{mean_sd([r['max_abs_yaw_deg'] for r in group], 0)} | "
             f"{mean_sd([r['cost_of_transport'] for r in group])} | "
-            f"{mean_sd([r['learn_s'] for r in group], 0)} |")
+            f"{mean_sd([r['learn_s'] for r in group], 0)} | {patterns(group)} |")
     return "\n".join(lines)
+
+
+def patterns(group: list[dict]) -> str:
+    """How often each footfall pattern emerged in a group's runs, commonest first ("trot 3,
+    unclassified 2"); "-" for rows measured before the column existed or that diverged."""
+    counts = Counter(r.get("pattern") or "-" for r in group)
+    return ", ".join(f"{name} {n}" for name, n in counts.most_common())
 
 
 SECTIONS = {  # README section: (marker, heading, how a row's run is started)
@@ -138,7 +157,8 @@ def write_readme(rows: list[dict], extra: list[str], section: str) -> None:
         f"{start}\n## {heading}\n\n"
         f"Each row: {how} ({budget}) on a 2-core machine, then `evogen-analyze test RUN.h5 "
         f"--seconds 60` of the run's gait (pass: no fall, at least 1 body length/s, sideways "
-        f"drift <= 0.25 of the distance, yaw within 45°). Means ± std over seeds; made by "
+        f"drift <= 0.25 of the distance, yaw within 45°), and the footfall pattern of that "
+        f"replay ([docs/analysis.md](docs/analysis.md#footfall)). Means ± std over seeds; made by "
         f"{provenance(rows)}."
         f"\n\n{table(rows)}\n{end}")
     if start not in text:
@@ -203,8 +223,8 @@ def main() -> None:
                   f"{'PASS' if row['passed'] else 'fail'}  {error}"
                   f"{_number(row['speed_bl_s'])} BL/s, fell {row['fell']}, "
                   f"drift {_number(row['drift_ratio'])}, "
-                  f"yaw {_number(row['max_abs_yaw_deg'], 0)} deg, learned in "
-                  f"{row['learn_s']:.0f} s", flush=True)
+                  f"yaw {_number(row['max_abs_yaw_deg'], 0)} deg, {row['pattern']}, learned "
+                  f"in {row['learn_s']:.0f} s", flush=True)
     if not args.no_readme:
         write_readme(rows, extra, args.section)
     print(table(rows))

@@ -1,0 +1,56 @@
+"""The feet of a replayed creature: which leg's foot touches the floor after each step.
+
+A leg's foot is every geom on the body of its last (most distal) joint and on that body's
+descendants (the shin with its foot sphere, a foot body below an ankle, toes). The floor is
+every geom of the world body (the plane, and any terrain a model brings). A foot touches
+when MuJoCo's collision finds a contact between one of its geoms and the floor at a distance
+<= 0 (touching or penetrating; a contact inside a geom's margin but still apart does not
+count). Each state is set with mj_setState, then mj_kinematics and mj_collision: positions
+and collisions only, no dynamics.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from evogen_dist.creatures import Leg
+from evogen_dist.rollout import FULLPHYSICS
+
+
+def foot_geoms(model: mujoco.MjModel, legs: tuple[Leg, ...], joint_names: tuple[str, ...]
+               ) -> list[NDArray[np.int_]]:
+    """(L,) the geom ids of each leg's foot: the geoms on its last joint's body subtree.
+    joint_names: (J,) the names the legs' joint indices refer to."""
+    feet = []
+    for leg in legs:
+        last = int(model.jnt_bodyid[model.joint(joint_names[leg.joints[-1]]).id])
+        in_subtree = np.zeros(model.nbody, dtype=bool)
+        for b in range(model.nbody):  # parents come before children in a compiled model
+            in_subtree[b] = b == last or (b > 0 and in_subtree[model.body_parentid[b]])
+        feet.append(np.flatnonzero(in_subtree[model.geom_bodyid]))
+    return feet
+
+
+def floor_contacts(model: mujoco.MjModel, feet: list[NDArray[np.int_]],
+                   states: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """(S, L) whether each foot (its geom ids, foot_geoms) touches the floor in each full
+    physics state of states (S, nstate) (mjSTATE_FULLPHYSICS, as rollout.Simulator writes)."""
+    data = mujoco.MjData(model)
+    leg_of_geom = np.full(model.ngeom, -1)
+    for leg, geoms in enumerate(feet):
+        leg_of_geom[geoms] = leg
+    floor = model.geom_bodyid == 0
+    touching = np.zeros((len(states), len(feet)), dtype=bool)
+    for k, state in enumerate(states):
+        mujoco.mj_setState(model, data, state, FULLPHYSICS)
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_collision(model, data)
+        contact = data.contact
+        g1, g2 = contact.geom1, contact.geom2
+        real = contact.dist <= 0.0
+        for foot, other in ((g1, g2), (g2, g1)):
+            hit = real & floor[other] & (leg_of_geom[foot] >= 0)
+            touching[k, leg_of_geom[foot[hit]]] = True
+    return touching
