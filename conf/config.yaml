@@ -5,6 +5,7 @@ defaults:
   - schema
   - creature: quadruped
   - sharing: per_joint
+  - style: none
   - _self_
 
 seed: 0
@@ -24,8 +25,9 @@ hydra:
       (magnitude a, frequency omega, phase theta, impulse shape lambda) with a PD servo in
       MuJoCo; CMA-ES learns the signals. Run it on one rank or under mpirun / srun:
         mpirun -n 2 evogen-dist creature=hexapod sharing=mirrored seed=1
-      Public overrides: seed, creature, sharing, optimizer.popsize, optimizer.max_generations,
-      sim.duration (s per learning episode), run.path (the HDF5 file), resume=PATH.
+      Public overrides: seed, creature, sharing, style (trot, pace, tripod, ...),
+      optimizer.popsize, optimizer.max_generations, sim.duration (s per learning episode),
+      run.path (the HDF5 file), resume=PATH.
     footer: |
       Exit codes: 0 finished, 1 evaluation failed, 2 bad input, 75 interrupted (resumable).
       The composed config, interpolations resolved: evogen-dist --cfg job --resolve

@@ -99,7 +99,7 @@ def _master(cluster, stop) -> tuple[int, str]:
     import hydra
     from hydra.core.hydra_config import HydraConfig
 
-    from evogen_dist import driver
+    from evogen_dist import driver, styles
     from evogen_dist.cluster import RankUnresponsive
     from evogen_dist.config import ConfigError, register_configs, to_typed
     from evogen_dist.resume import ResumeMismatch, resumed_config
@@ -122,7 +122,9 @@ def _master(cluster, stop) -> tuple[int, str]:
             cfg = to_typed(dict_cfg)
             overrides = list(HydraConfig.get().overrides.task)
             if cfg.resume:
-                cfg = resumed_config(cfg, overrides)
+                cfg = resumed_config(cfg, overrides)  # its style is in its phase offsets
+            else:
+                cfg = styles.resolve(cfg)
             codes.append(driver.run_master(cfg, cluster, " ".join([PROG] + sys.argv[1:]), stop))
         except RunLogWriteError as exc:
             fail(f"{exc}; once the cause is fixed, continue with: {PROG} resume={exc.path}")

@@ -40,6 +40,10 @@ class PhaseMode(StrEnum):
     learned, fixed = auto(), auto()
 
 
+class StyleMode(StrEnum):
+    prior, constraint = auto(), auto()
+
+
 class Regulator(StrEnum):
     atanh, asinh, power = auto(), auto(), auto()
 
@@ -94,6 +98,8 @@ class SharingConfig:
     reference_leg: Optional[str] = None  # mirrored: the leg that is learned; None: the first
     phase: PhaseMode = PhaseMode.learned  # mirrored: learned or fixed per-leg phase offsets
     phase_offsets: Dict[str, float] = field(default_factory=dict)  # mirrored+fixed: leg -> rad
+    # learned phases: leg -> rad, the initial CMA-ES mean of phase.<leg> (set by style=NAME)
+    phase_prior: Dict[str, float] = field(default_factory=dict)
     # per_joint: none | mirrored. With mirrored, every joint of a copied leg has its own
     # deviation from the mirrored gait: held at zero for the first prior_fraction of
     # optimizer.max_generations, then searched with prior_scale times the step at that point.
@@ -111,6 +117,16 @@ class SharingConfig:
             "phase": [-math.pi, math.pi],  # rad, mirrored per-leg offsets
         }
     )
+
+
+@dataclass
+class StyleConfig:
+    """A named footfall pattern for the legs' phase offsets (evogen_dist/styles.py): none, or
+    one of conf/style/ (trot, pace, bound, pronk, walk, gallop_transverse, gallop_rotary;
+    tripod, ripple, wave; walk, run, hop for bipeds)."""
+
+    name: str = "none"
+    mode: StyleMode = StyleMode.prior  # prior: the search starts there; constraint: fixed
 
 
 @dataclass
@@ -219,6 +235,7 @@ class Config:
     resume: Optional[str] = None  # path of a run file to continue
     creature: CreatureConfig = field(default_factory=CreatureConfig)
     sharing: SharingConfig = field(default_factory=SharingConfig)
+    style: StyleConfig = field(default_factory=StyleConfig)
     signal: SignalConfig = field(default_factory=SignalConfig)
     cost: CostConfig = field(default_factory=CostConfig)
     sim: SimConfig = field(default_factory=SimConfig)

@@ -115,3 +115,26 @@ def leg_roles(legs: Sequence[LegPlace]) -> tuple[dict[str, int] | None, str]:
     names = {1: ("",), 2: ("F", "H"), 3: ("F", "M", "H")}[len(left)]
     roles = {f"L{n}": i for n, i in zip(names, left)} | {f"R{n}": i for n, i in zip(names, right)}
     return roles, ""
+
+
+# Gallops are a family (analysis.gait_pattern's rule); as styles, Hildebrand's (1977) typical
+# ones: the fore and the hind pair each land 0.15 of a stride apart, half a stride between.
+GALLOPS = {
+    "gallop_transverse": {"LF": 0.0, "RF": 0.15, "LH": 0.5, "RH": 0.65},
+    "gallop_rotary": {"LF": 0.0, "RF": 0.85, "LH": 0.5, "RH": 0.65},
+}
+
+
+def style_lags(name: str, n_legs: int) -> dict[str, float] | None:
+    """Each role's touchdown lag (fraction of a stride) of the style `name` for a body of
+    n_legs legs: a template's (walk: the lateral sequence for quadrupeds), or a gallop's; None
+    if there is no such style for that many legs."""
+    if n_legs == 4 and name in GALLOPS:
+        return GALLOPS[name]
+    return next((dict(t.lags) for t in TEMPLATES.get(n_legs, ()) if t.name == name), None)
+
+
+def style_names(n_legs: int) -> list[str]:
+    """The styles defined for bodies of n_legs legs."""
+    names = dict.fromkeys(t.name for t in TEMPLATES.get(n_legs, ()))
+    return [*names, *(GALLOPS if n_legs == 4 else ())]

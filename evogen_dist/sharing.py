@@ -86,6 +86,7 @@ class GenomeMap:
     prior_scale: float
     reference_leg: str | None = None
     copied_legs: tuple[str, ...] = ()
+    phase_start: tuple[tuple[int, float], ...] = ()  # (entry, genome value): sharing.phase_prior
 
     @property
     def size(self) -> int:
@@ -105,9 +106,12 @@ class GenomeMap:
         return scale
 
     def start_mean(self, x0: float) -> NDArray:
-        """(D,) initial CMA-ES mean: x0 for every entry, zero deviation (0.5) for deviations."""
+        """(D,) initial CMA-ES mean: x0 for every entry, zero deviation (0.5) for deviations,
+        sharing.phase_prior's offsets for those phase entries."""
         mean = np.full(self.size, x0)
         mean[self.deviation_entries] = ZERO_DEVIATION
+        for entry, value in self.phase_start:
+            mean[entry] = value
         return mean
 
     def to_physical(self, genomes: NDArray) -> NDArray:
@@ -227,7 +231,22 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
         fixed=fixed, phase_source=phase_source, phase_fixed=phase_fixed, flip=flip,
         deviation=deviation, clip_lower=clip_lower, clip_upper=clip_upper,
         prior_scale=sharing.prior_scale, reference_leg=reference.name if copies else None,
-        copied_legs=tuple(leg.name for leg in copies))
+        copied_legs=tuple(leg.name for leg in copies),
+        phase_start=_phase_start(sharing, names))
+
+
+def _phase_start(sharing: SharingConfig, names: list[str]) -> tuple[tuple[int, float], ...]:
+    """(entry, genome value) of each learned phase offset sharing.phase_prior starts at."""
+    lo, hi = sharing.bounds["phase"]
+    start = []
+    for leg, offset in sharing.phase_prior.items():
+        if f"phase.{leg}" not in names:
+            raise ConfigError(f"sharing.phase_prior.{leg}: no learned phase offset of that leg "
+                              "in this genome")
+        wrapped = (offset - lo) % (2 * np.pi) + lo  # the same offset inside [lo, lo + 2 pi)
+        start.append((names.index(f"phase.{leg}"), float(np.clip((wrapped - lo) / (hi - lo),
+                                                                  0.0, 1.0))))
+    return tuple(start)
 
 
 def _reference_leg(body: BodyLike, sharing: SharingConfig) -> LegLike:
