@@ -1,7 +1,7 @@
 """A Hildebrand footfall diagram: one row per leg, a bar while its foot is on the floor.
 
 Rows front to hind, left above right within a pair (LF RF / LM RM / LH RH), over
-`STRIDES_SHOWN` strides of the slowest leg from the start of the analysis window; each
+`STRIDES_SHOWN` strides (the gait's period) from the start of the analysis window; each
 row's label gives the leg's role, duty factor and lag (fraction of a stride after the
 reference leg's touchdown).
 """
@@ -33,8 +33,7 @@ def diagram(report: FootfallReport, title: str) -> plt.Figure:
     f = report.footfall
     order = sorted(range(len(f.legs)), key=lambda i: (
         _ROLE_ORDER.index(report.role_of(i)) if report.role_of(i) else len(_ROLE_ORDER), i))
-    strides = [leg.stride_s for leg in f.legs if leg.stride_s is not None]
-    stride = max(strides) if strides else None  # the gait's cycle: its slowest leg's stride
+    stride = f.period_s
     first = round(f.start_s / f.dt)
     last = len(f.stance) if stride is None else min(
         len(f.stance), first + round(STRIDES_SHOWN * stride / f.dt))

@@ -35,7 +35,7 @@ class FootfallReport:
             "pattern": self.pattern.name, "variant": self.pattern.variant,
             "reason": self.pattern.reason, "reference_leg": f.legs[f.reference].name,
             "start_s": f.start_s, "mean_duty": float(np.mean(duties)) if duties else None,
-            "stride_s": f.legs[f.reference].stride_s,
+            "stride_s": f.period_s,
             "legs": [{"name": leg.name, "role": self.role_of(i), "side": place.side,
                       "hip_x_m": place.hip_x, "duty": leg.duty, "stride_s": leg.stride_s,
                       "strides": leg.strides, "lag": leg.lag,
@@ -45,16 +45,17 @@ class FootfallReport:
         }
 
 
-def footfall_report(body, states: NDArray[np.float64], qpos: NDArray[np.float64]
-                    ) -> FootfallReport:
+def footfall_report(body, states: NDArray[np.float64], qpos: NDArray[np.float64],
+                    period_s: float) -> FootfallReport:
     """The footfall of a replay of `body` (analysis.body.Body) with states (S + 1, nstate)
-    (the start, then after each step); the legs' places are read at the pose qpos (nq,)."""
+    (the start, then after each step) of a gait of period_s (s); the legs' places are read
+    at the pose qpos (nq,)."""
     model, legs, names = body.model, body.legs, body.joint_names
     places = tuple(gait_patterns.leg_places(model, legs, names, qpos))
     reference = gait_pattern.reference_leg(places)
     contacts = feet.floor_contacts(model, feet.foot_geoms(model, legs, names), states)
-    numbers = footfall.analyse(contacts, body.timestep,
-                               tuple(p.name for p in places), reference)
+    numbers = footfall.analyse(contacts, body.timestep, tuple(p.name for p in places),
+                               reference, period_s=period_s)
     roles, _ = gait_patterns.leg_roles(places)
     pattern = gait_pattern.classify(places, numbers.lags, numbers.duties,
                                     [leg.note for leg in numbers.legs])

@@ -49,6 +49,7 @@ class Replay:
     ctrl: NDArray[np.float64]  # (T, nu) the planned targets
     body: Body
     timestep: float
+    period_s: float  # the gait's period, signals.gait_period of the replayed parameters
 
 
 def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None = None,
@@ -75,12 +76,12 @@ def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None
     start = sim.initial_state(run.header.init_qpos, run.header.init_qvel)
     states = np.empty((n_steps + 1, sim.nstate))
     states[0] = start
+    period = float(signals.gait_period(params))
     with tqdm(total=n_steps, unit="step", unit_scale=True, desc="replay", leave=False,
               disable=not progress) as bar:
-        episode = sim.run(start, ctrl, states=states[1:], period=signals.gait_period(params),
-                          progress=bar.update)
+        episode = sim.run(start, ctrl, states=states[1:], period=period, progress=bar.update)
     done = round(episode.simulated / dt)
-    return Replay(episode, states[:done + 1], ctrl, body, dt)
+    return Replay(episode, states[:done + 1], ctrl, body, dt, period)
 
 
 # -- the test ---------------------------------------------------------------------------------
@@ -145,7 +146,7 @@ def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
         yaw_change = turn_rate = footfall = None
     else:  # until the end: the heading of a fallen body is meaningless
         yaw_change, turn_rate = math.degrees(ep.heading), math.degrees(ep.turn_rate) * 60.0
-        footfall = footfall_report(body, rep.states, run.header.init_qpos)
+        footfall = footfall_report(body, rep.states, run.header.init_qpos, rep.period_s)
     return GaitReport(
         run=str(run.path), candidate=cand.label, generation=cand.generation, index=cand.index,
         planned_s=rep.ctrl.shape[0] * rep.timestep, simulated_s=ep.simulated,

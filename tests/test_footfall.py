@@ -135,22 +135,39 @@ def test_bounces_and_jitter_do_not_change_the_steps():
     rng = np.random.default_rng(0)
     touchdown = {"LF": 0, "RF": 0, "LH": 0, "RH": 0}
     contact = square_waves(touchdown, 0.4, QUADRUPED)
-    # Jitter the in-phase feet's touchdowns by a step or two either way, and add bounces:
-    # 2-step lift-offs inside stances and 2-step touches inside swings.
-    shaken = contact.copy()
-    for leg in range(4):
-        shaken[:, leg] = np.roll(contact[:, leg], rng.integers(-2, 3))
-        for k in rng.choice(np.flatnonzero(contact[:, leg]), 20):
-            shaken[k:k + 2, leg] = False if contact[k:k + 6, leg].all() else shaken[k:k + 2, leg]
-        for k in rng.choice(np.flatnonzero(~contact[:, leg]), 20):
-            shaken[k:k + 2, leg] = True if not contact[k:k + 6, leg].any() else shaken[k:k + 2,
-                                                                                      leg]
-    assert (shaken != contact).sum() > 100
-    assert pattern_of(shaken, QUADRUPED).name == "pronk"
+    # Jitter the in-phase feet by a step or two either way, and in every stride add a bounce
+    # (a 2-step lift-off mid-stance) and a scuff (a 2-step touch mid-swing).
+    shaken = np.stack([np.roll(contact[:, leg], rng.integers(-2, 3)) for leg in range(4)], 1)
+    stride = round(PERIOD / DT)
+    for start in range(0, len(shaken) - stride, stride):
+        mid_stance, mid_swing = start + round(0.2 * stride), start + round(0.7 * stride)
+        shaken[mid_stance:mid_stance + 2] = False
+        shaken[mid_swing:mid_swing + 2] = True
+    assert (shaken != contact).sum() > 500
+    pattern = pattern_of(shaken, QUADRUPED)
+    assert pattern.name == "pronk", pattern.reason
     # Without the debouncing those would be extra steps.
     names = tuple(p.name for p in QUADRUPED.values())
-    raw = footfall.analyse(shaken, DT, names, 1, min_phase_s=DT)
-    assert any(leg.lag is None for leg in raw.legs)
+    raw = footfall.analyse(shaken, DT, names, 1, period_s=PERIOD, min_phase_s=DT)
+    assert all(leg.lag is None and leg.per_stride == pytest.approx(3.0, abs=0.1)
+               and "times per stride" in leg.note for leg in raw.legs)
+
+
+def test_a_scuff_on_the_reference_leg_leaves_the_lags():
+    """A real hexapod's front-left foot touched down a second time, briefly but longer than a
+    bounce, in some strides: with the gait's period the lags still come from the stances."""
+    touchdown = {"LF": 0, "RM": 0, "LH": 0, "RF": 0.5, "LM": 0.5, "RH": 0.5}
+    contact = square_waves(touchdown, 0.5, HEXAPOD)
+    stride = round(PERIOD / DT)
+    lf = list(HEXAPOD).index("LF")
+    for start in range(0, len(contact) - stride, 6 * stride):  # 1 in 6: within RATE_TOLERANCE
+        scuff = start + round(0.75 * stride)
+        contact[scuff:scuff + round(0.04 / DT), lf] = True  # 40 ms, more than a bounce
+    places = list(HEXAPOD.values())
+    numbers = footfall.analyse(contact, DT, tuple(p.name for p in places),
+                               gait_pattern.reference_leg(places), period_s=PERIOD)
+    assert numbers.legs[lf].per_stride == pytest.approx(7 / 6, abs=0.03)
+    assert classify(places, numbers.lags, numbers.duties).name == "tripod"
 
 
 def test_a_leg_out_of_step_is_unclassified_with_the_reason():
