@@ -51,7 +51,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 from evogen_dist.gait_patterns import (GALLOP_SPLIT, QUADRUPED_TOLERANCE, TEMPLATES, LegPlace,
-                                       leg_roles)
+                                       front_left, leg_roles)
 
 
 @dataclass(frozen=True)
@@ -70,9 +70,7 @@ class Pattern:
 def reference_leg(legs: Sequence[LegPlace]) -> int:
     """The leg lags are measured from: front-left (left, for bipeds), else the first."""
     roles, _ = leg_roles(legs)
-    if roles is None:
-        return 0
-    return roles["LF"] if "LF" in roles else roles["L"]
+    return 0 if roles is None else front_left(roles)
 
 
 def circular_distance(a: float, b: float) -> float:
@@ -98,7 +96,7 @@ def classify(legs: Sequence[LegPlace], lags: Sequence[float | None],
         if lags[i] is None or duties[i] is None:
             note = notes[i] if i < len(notes) and notes[i] else "no lag"
             return Pattern("unclassified", reason=f"leg {leg.name}: {note}")
-    first = roles["LF"] if "LF" in roles else roles["L"]
+    first = front_left(roles)
     phase = {role: (lags[i] - lags[first]) % 1.0 for role, i in roles.items()}
     duty = sum(duties) / len(duties)
     misses = []

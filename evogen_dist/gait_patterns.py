@@ -23,16 +23,13 @@ from numpy.typing import NDArray
 
 from evogen_dist.creatures import Leg
 
+# How far (circular distance, fraction of a stride) a leg may be from a template's lag; for
+# hexapods half the smallest difference between two of their templates.
 QUADRUPED_TOLERANCE = 0.1
 HEXAPOD_TOLERANCE = 1 / 12
 BIPED_TOLERANCE = 0.1
 GALLOP_SPLIT = 0.05  # least left-right lag in a pair that counts as split (fraction of a stride)
 WALK_DUTY = 0.5  # a walk's mean duty factor is above this (Hildebrand; Alexander)
-
-_QUADRUPED = ("LF", "RF", "LH", "RH")
-_HEXAPOD = ("LF", "LM", "LH", "RF", "RM", "RH")
-_BIPED = ("L", "R")
-
 
 @dataclass(frozen=True)
 class Template:
@@ -138,3 +135,8 @@ def style_names(n_legs: int) -> list[str]:
     """The styles defined for bodies of n_legs legs."""
     names = dict.fromkeys(t.name for t in TEMPLATES.get(n_legs, ()))
     return [*names, *(GALLOPS if n_legs == 4 else ())]
+
+
+def front_left(roles: dict[str, int]) -> int:
+    """The leg whose touchdown the patterns' lags are after: LF, or L for bipeds."""
+    return roles["LF"] if "LF" in roles else roles["L"]

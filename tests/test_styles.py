@@ -13,7 +13,7 @@ from conftest import compose_config, run_cli
 from evogen_dist import signals, styles
 from evogen_dist.config import ConfigError, from_yaml, to_yaml
 from evogen_dist.creatures import build_creature
-from evogen_dist.gait_patterns import leg_places, leg_roles, style_lags
+from evogen_dist.gait_patterns import front_left, leg_places, leg_roles, style_lags
 from evogen_dist.sharing import build_genome_map
 
 
@@ -32,7 +32,7 @@ def signal_lags(cfg, genome_of) -> dict[str, float]:
     f = signals.evaluate(params, t, cfg.signal)  # (T, J)
     roles, _ = leg_roles(leg_places(creature.model(), creature.legs, creature.joint_names,
                                     creature.init_qpos))
-    first = roles["LF"] if "LF" in roles else roles["L"]
+    first = front_left(roles)
     hip_ref = creature.legs[first].joints[0]
     ref = f[:400, hip_ref]
     lags = {}
