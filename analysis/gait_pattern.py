@@ -4,8 +4,8 @@ Roles (evogen_dist.gait_patterns, where the templates below are kept, one table 
 classifier and for `style=NAME`): a leg is left or right by its hip's side, front, middle or
 hind by its hip's x along the body at the start pose; patterns are defined for 2, 4 and 6
 legs, half on each side (bipeds L R; quadrupeds LF RF LH RH; hexapods LF LM LH RF RM RH).
-Other bodies (a leg on the midline, 3 legs left and 1 right, hips at the same x) get no
-pattern.
+A limb on the midline (a tail) takes no part; other bodies (3 legs left and 1 right, hips at
+the same x) get no pattern.
 
 Patterns, from each leg's touchdown lag after the front-left foot (a fraction of a stride,
 footfall.py) and its duty factor (Hildebrand 1965, 1976, 1989; Alexander 1984, "The gaits
@@ -88,19 +88,19 @@ def classify(legs: Sequence[LegPlace], lags: Sequence[float | None],
              duties: Sequence[float | None], notes: Sequence[str] = ()) -> Pattern:
     """The pattern of legs (L,) with touchdown lags (L,) after any one reference leg
     (fractions of a stride) and duty factors (L,); None where a leg has none, notes (L,)
-    saying why."""
+    saying why. Legs on the midline are left out, with their numbers."""
     roles, why = leg_roles(legs)
     if roles is None:
         return Pattern("unclassified", reason=why)
-    for i, leg in enumerate(legs):
+    for i in sorted(roles.values()):
         if lags[i] is None or duties[i] is None:
             note = notes[i] if i < len(notes) and notes[i] else "no lag"
-            return Pattern("unclassified", reason=f"leg {leg.name}: {note}")
+            return Pattern("unclassified", reason=f"leg {legs[i].name}: {note}")
     first = front_left(roles)
     phase = {role: (lags[i] - lags[first]) % 1.0 for role, i in roles.items()}
-    duty = sum(duties) / len(duties)
+    duty = sum(duties[i] for i in roles.values()) / len(roles)
     misses = []
-    for template in TEMPLATES[len(legs)]:
+    for template in TEMPLATES[len(roles)]:
         worst = max(phase, key=lambda r: circular_distance(phase[r], template.lags[r]))
         off = circular_distance(phase[worst], template.lags[worst])
         if off > template.tolerance:
@@ -111,7 +111,7 @@ def classify(legs: Sequence[LegPlace], lags: Sequence[float | None],
             return Pattern(template.name, template.variant,
                            f"lags within {off:.3f} of the {template.name} template "
                            f"(tolerance {template.tolerance:.3g}), mean duty {duty:.2f}")
-    if len(legs) == 4:
+    if len(roles) == 4:
         gallop = _gallop(phase)
         if gallop is not None:
             return gallop

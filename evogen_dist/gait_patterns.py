@@ -5,8 +5,8 @@ sources) recognises.
 Roles. A leg is left (+1) or right (-1) by the side of its hip (creatures.Leg.side), and
 front, middle or hind by its hip's position along the body's forward (x) axis at the start
 pose: bipeds L R; quadrupeds LF RF LH RH; hexapods LF LM LH RF RM RH (F front, M middle, H
-hind). Anything else (a leg on the midline, three legs on one side and one on the other, two
-hips at the same x) has no roles.
+hind). A limb on the midline (a tail) has no role and no part in a pattern; bodies with other
+legs (three on one side and one on the other, two hips at the same x) have no roles.
 
 A pattern is each role's touchdown lag after the front-left (left) leg's, as a fraction of a
 stride (Hildebrand's convention).
@@ -93,16 +93,14 @@ def leg_places(model: mujoco.MjModel, legs: Sequence[Leg], joint_names: Sequence
 
 
 def leg_roles(legs: Sequence[LegPlace]) -> tuple[dict[str, int] | None, str]:
-    """(role -> index into legs, "") or (None, why the legs have no roles)."""
-    midline = [leg.name for leg in legs if leg.side == 0]
-    if midline:
-        return None, f"leg {midline[0]} is on the body's midline (neither left nor right)"
+    """(role -> index into legs, "") or (None, why the legs have no roles); legs on the
+    midline get none."""
     left = sorted((i for i, leg in enumerate(legs) if leg.side > 0),
                   key=lambda i: -legs[i].hip_x)
     right = sorted((i for i, leg in enumerate(legs) if leg.side < 0),
                    key=lambda i: -legs[i].hip_x)
     if len(left) != len(right) or len(left) not in (1, 2, 3):
-        return None, (f"{len(legs)} legs, {len(left)} left and {len(right)} right: patterns "
+        return None, (f"{len(left)} legs on the left and {len(right)} on the right: patterns "
                       "are defined for 2, 4 or 6 legs, half on each side")
     for side in (left, right):
         for front, hind in zip(side, side[1:]):

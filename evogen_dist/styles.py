@@ -41,10 +41,10 @@ def phase_offsets(creature: Creature, name: str, reference: str | None) -> dict[
     roles, why = leg_roles(places)
     if roles is None:
         raise ConfigError(f"style.name={name}: the creature's legs have no roles: {why}")
-    lags = style_lags(name, len(places))
+    lags = style_lags(name, len(roles))
     if lags is None:
-        raise ConfigError(f"style.name: expected one of {', '.join(style_names(len(places)))} "
-                          f"for a creature with {len(places)} legs, got {name!r}")
+        raise ConfigError(f"style.name: expected one of {', '.join(style_names(len(roles)))} "
+                          f"for a creature with {len(roles)} legs, got {name!r}")
     role_of = {creature.legs[i].name: role for role, i in roles.items()}
     reference = reference or creature.legs[0].name
     if reference not in role_of:

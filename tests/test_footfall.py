@@ -189,13 +189,13 @@ def test_roles_come_from_geometry_and_odd_bodies_have_none():
     roles, _ = gait_patterns.leg_roles(list(HEXAPOD.values()))
     assert {r: list(HEXAPOD.values())[i].name for r, i in roles.items()} == {
         "LF": "l1", "LM": "l2", "LH": "l3", "RF": "r1", "RM": "r2", "RH": "r3"}
-    tail = [*QUADRUPED.values(), LegPlace("tail", 0, -0.5)]
-    pattern = classify(tail, [0.0] * 5, [0.5] * 5)
-    assert pattern.name == "unclassified" and "tail is on the body's midline" in pattern.reason
+    tail = [*QUADRUPED.values(), LegPlace("tail", 0, -0.5)]  # takes no part, lag or none
+    assert classify(tail, [0.0] * 4 + [None], [0.5] * 4 + [None]).name == "pronk"
+    assert classify(tail, [0.0, 0.0, 0.5, 0.5, 0.3], [0.5] * 5).name == "trot"  # RH LF LH RF
     three_one = [LegPlace("a", 1, 0.2), LegPlace("b", 1, 0.0), LegPlace("c", 1, -0.2),
                  LegPlace("d", -1, 0.0)]
     pattern = classify(three_one, [0.0] * 4, [0.5] * 4)
-    assert "3 left and 1 right" in pattern.reason
+    assert pattern.reason.startswith("3 legs on the left and 1 on the right: patterns")
     level = [LegPlace("a", 1, 0.0), LegPlace("b", 1, 0.0), LegPlace("c", -1, 0.2),
              LegPlace("d", -1, -0.2)]
     assert "same x" in classify(level, [0.0] * 4, [0.5] * 4).reason

@@ -5,6 +5,7 @@ combinations are one-line config errors."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -112,3 +113,13 @@ def test_an_unknown_style_for_the_creature_is_one_line_and_exit_2(tmp_path):
     assert proc.stderr.strip().splitlines()[-1].startswith(
         "evogen-dist: error: style.name: expected one of pronk")
     assert "Traceback" not in proc.stderr and not (tmp_path / "r.h5").exists()
+
+
+def test_an_imported_model_with_a_tail_gets_its_legs_roles():
+    walker = Path(__file__).resolve().parent / "data" / "keyed_walker.xml"
+    cfg = styles.resolve(compose_config("creature=mjcf", f"creature.path={walker}",
+                                        "sharing=mirrored", "style=trot",
+                                        "style.mode=constraint"))
+    # FL is the reference leg; the Tail (on the midline) takes no part.
+    assert cfg.sharing.phase_offsets == pytest.approx({"FR": -math.pi, "HL": -math.pi,
+                                                       "HR": 0.0})
