@@ -5,7 +5,10 @@ Hildebrand's (1965, 1989) for symmetrical and asymmetrical gaits:
 
 - stance: a foot touches the floor. Contacts are debounced first: a lift-off or a touch
   shorter than `min_phase_s` (0.03 s) is a bounce or a scuff, not a swing or a step.
-- touchdown: the first step of a stance.
+- touchdown: the first step of a stance that lasts at least half (`STEP_SHARE`) the leg's
+  median stance; a shorter one is a scuff (stance for the duty factor, not a step). Real
+  gaits have both: a trot's hind feet stood 0.08 s a stride and scuffed for 0.03 s in one
+  stride of five; a double step (two stances a stride) has stances alike.
 - the stride: the gait's period T, the period of the servo targets (signals.gait_period:
   every joint is driven at one frequency), or, when not given, the median over the legs of
   each leg's mean time between touchdowns.
@@ -38,6 +41,7 @@ from numpy.typing import NDArray
 
 MIN_PHASE_S = 0.03  # s, shortest swing or stance that counts (shorter: bounce or scuff)
 SETTLE_S = 2.0  # s, the start from standing left out (at most half the replay)
+STEP_SHARE = 0.5  # a step's stance lasts at least this share of the leg's median stance
 RATE_TOLERANCE = 0.2  # a leg's touchdowns per stride: 1 +- this
 CONCENTRATION_MIN = 0.8  # mean resultant length of a leg's stride phases (1: all alike)
 
@@ -94,10 +98,16 @@ def debounce(contact: NDArray[np.bool_], min_steps: int) -> NDArray[np.bool_]:
 
 
 def touchdowns(stance: NDArray[np.bool_], first: int) -> NDArray[np.int_]:
-    """Step indices k >= max(first, 1) where stance (S,) begins (stance[k] and not
-    stance[k - 1])."""
+    """Step indices k >= max(first, 1) where a step begins in stance (S,): a stance (stance[k]
+    and not stance[k - 1]) at least `STEP_SHARE` of the median stance from `first` on long.
+    Shorter ones are scuffs: stance for the duty factor, not steps."""
     k = np.flatnonzero(stance[1:] & ~stance[:-1]) + 1
-    return k[k >= first]
+    k = k[k >= first]
+    if len(k) == 0:
+        return k
+    ends = np.append(np.flatnonzero(stance[:-1] & ~stance[1:]) + 1, len(stance))
+    lengths = ends[np.searchsorted(ends, k)] - k  # to the first swing step after each
+    return k[lengths >= STEP_SHARE * np.median(lengths)]
 
 
 def circular_mean(fractions: NDArray[np.float64]) -> tuple[float, float]:

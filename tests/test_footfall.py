@@ -146,27 +146,28 @@ def test_bounces_and_jitter_do_not_change_the_steps():
     assert (shaken != contact).sum() > 500
     pattern = pattern_of(shaken, QUADRUPED)
     assert pattern.name == "pronk", pattern.reason
-    # Without the debouncing those would be extra steps.
+    # Without the debouncing each mid-stance lift-off would split a stance into two steps.
     names = tuple(p.name for p in QUADRUPED.values())
     raw = footfall.analyse(shaken, DT, names, 1, period_s=PERIOD, min_phase_s=DT)
-    assert all(leg.lag is None and leg.per_stride == pytest.approx(3.0, abs=0.1)
+    assert all(leg.lag is None and leg.per_stride == pytest.approx(2.0, abs=0.1)
                and "times per stride" in leg.note for leg in raw.legs)
 
 
 def test_a_scuff_on_the_reference_leg_leaves_the_lags():
     """A real hexapod's front-left foot touched down a second time, briefly but longer than a
-    bounce, in some strides: with the gait's period the lags still come from the stances."""
+    bounce, in some strides: a scuff, not a step, and the lags still come from the stances."""
     touchdown = {"LF": 0, "RM": 0, "LH": 0, "RF": 0.5, "LM": 0.5, "RH": 0.5}
     contact = square_waves(touchdown, 0.5, HEXAPOD)
     stride = round(PERIOD / DT)
     lf = list(HEXAPOD).index("LF")
-    for start in range(0, len(contact) - stride, 6 * stride):  # 1 in 6: within RATE_TOLERANCE
+    for start in range(0, len(contact) - stride, 2 * stride):
         scuff = start + round(0.75 * stride)
         contact[scuff:scuff + round(0.04 / DT), lf] = True  # 40 ms, more than a bounce
     places = list(HEXAPOD.values())
     numbers = footfall.analyse(contact, DT, tuple(p.name for p in places),
                                gait_pattern.reference_leg(places), period_s=PERIOD)
-    assert numbers.legs[lf].per_stride == pytest.approx(7 / 6, abs=0.03)
+    assert numbers.legs[lf].per_stride == pytest.approx(1.0, abs=0.05)
+    assert numbers.legs[lf].duty == pytest.approx(0.5 + 0.04 / PERIOD / 2, abs=0.01)
     assert classify(places, numbers.lags, numbers.duties).name == "tripod"
 
 
