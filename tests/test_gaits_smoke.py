@@ -31,6 +31,12 @@ def test_gaits_script_learns_tests_and_tabulates(tmp_path):
     for key in ("speed_bl_s", "drift_ratio", "max_abs_yaw_deg", "fell", "passed", "checks"):
         assert rows[0][key] == report[key], key
     assert "| hexapod | mirrored | " in proc.stdout
+    # the footfall column: the pattern the test classified, counted in the group's cell
+    footfall = report["footfall"]
+    assert rows[0]["pattern"] == (f"{footfall['pattern']} ({footfall['variant']})"
+                                  if footfall["variant"] else footfall["pattern"])
+    assert "| footfall pattern |" in proc.stdout
+    assert proc.stdout.splitlines()[-1].endswith(f"| {rows[0]['pattern']} 1 |")
 
     # --update keeps that row; a run that cannot start becomes a failing row with its error,
     # and the grid goes on.
