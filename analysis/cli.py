@@ -4,7 +4,7 @@
     evogen-analyze figures RUN.h5 -o DIR [--format png,pdf] [--only NAME,...]
     evogen-analyze compare SWEEP_DIR | RUN.h5 ... [-o DIR] [--by KEY,...]
     evogen-analyze test RUN.h5 [--seconds 60] [--generation G --index I] [thresholds] [--json]
-                             [--heading DEG@T,...]
+                             [--heading DEG@T,...] [--footfall DIAGRAM.png]
     evogen-analyze robust RUN.h5 --seed S [--starts 10] [--push 0.5] [-o paths.png] [--json]
     evogen-analyze video RUN.h5 [-o gait.mp4] [--gif] [--filmstrip strip.png] [--seconds S]
     evogen-analyze view RUN.h5
@@ -144,6 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(left) at t = 20 s; judged by reaching each within 10 deg in 10 s "
                         "and holding it")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.add_argument("--footfall", metavar="FILE",
+                   help="also write the replay's footfall (Hildebrand) diagram, .png, .pdf or "
+                        ".svg")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = sub.add_parser("robust", help="the 60 s test from K random starts and with pushes")
@@ -249,6 +252,10 @@ def _test(args: argparse.Namespace) -> int:
     from evogen_dist.analysis import replay, runs
     from evogen_dist.judge import Limits
 
+    diagram = Path(args.footfall) if args.footfall else None
+    if diagram is not None and diagram.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise UsageError(f"--footfall: expected a .png, .pdf or .svg file, got "
+                         f"{args.footfall!r}")
     run = runs.load(args.run)
     cand = runs.candidate(run, args.generation, args.index)
     limits = Limits.of(runs.config(run).validation, min_speed_bl=args.min_speed_bl,
@@ -258,6 +265,13 @@ def _test(args: argparse.Namespace) -> int:
                              early_stop=args.early_stop, progress=not args.no_progress,
                              schedule=args.heading)
     print(json.dumps(result.as_dict(), indent=2) if args.json else replay.format_test(result))
+    if diagram is not None and result.footfall is None:  # the test failed: no divergence
+        print(f"{PROG}: no footfall diagram: the replay diverged", file=sys.stderr)
+    elif diagram is not None:
+        from evogen_dist.analysis import footfall_diagram
+
+        print(footfall_diagram.write(result.footfall, diagram,
+                                     f"{runs.run_name(run)}: {cand.label}"), file=sys.stderr)
     return EXIT_OK if result.passed else EXIT_FAIL
 
 

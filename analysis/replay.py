@@ -13,7 +13,7 @@ the distance equals the logged `distance[g, i]`.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -29,6 +29,7 @@ from evogen_dist.runlog import Run
 
 from evogen_dist.analysis.body import Body, body_of, genome_map
 from evogen_dist.analysis.body import joint_params as genome_joint_params
+from evogen_dist.analysis.footfall_report import FootfallReport, footfall_report, format_footfall
 from evogen_dist.analysis.runs import AnalysisError, Candidate, config
 
 
@@ -51,7 +52,7 @@ class Replay:
     ctrl: NDArray[np.float64]  # (T, nu) the planned targets
     body: Body
     timestep: float
-    period: float  # s, the gait's period (signals.gait_period)
+    period_s: float  # the gait's period, signals.gait_period of the replayed parameters
 
 
 def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None = None,
@@ -86,7 +87,7 @@ def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None
         start = sim.initial_state(run.header.init_qpos, run.header.init_qvel)
     states = np.empty((n_steps + 1, sim.nstate))
     states[0] = start
-    period = signals.gait_period(params)
+    period = float(signals.gait_period(params))
     with tqdm(total=n_steps, unit="step", unit_scale=True, desc="replay", leave=False,
               disable=not progress) as bar:
         if cfg.feedback.law == "reflex":
@@ -103,7 +104,7 @@ def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None
             episode = sim.run(start, ctrl, states=states[1:], period=period,
                               kicks=kicks, progress=bar.update)
     done = round(episode.simulated / dt)
-    return Replay(episode, states[:done + 1], ctrl, body, dt, float(period))
+    return Replay(episode, states[:done + 1], ctrl, body, dt, period)
 
 
 def reflex_of(run: Run, cfg: Config, body: Body) -> Reflex:
@@ -155,13 +156,16 @@ class GaitReport:
     checks: dict[str, bool] = field(default_factory=dict)
     limits: dict[str, float | bool | None] = field(default_factory=dict)
     steering: list[dict] = field(default_factory=list)  # one per commanded heading
+    footfall: FootfallReport | None = None  # None if the replay diverged
 
     @property
     def passed(self) -> bool:
         return all(self.checks.values())
 
     def as_dict(self) -> dict:
-        return {**asdict(self), "passed": self.passed}
+        footfall = self.footfall.as_dict() if self.footfall else None
+        return {**asdict(replace(self, footfall=None)), "footfall": footfall,
+                "passed": self.passed}
 
 
 STEER_TOLERANCE_DEG = 10.0  # a commanded heading is reached within this ...
@@ -177,7 +181,7 @@ def steering(rep: Replay, schedule: tuple[tuple[float, float], ...]) -> list[dic
     root = 1 + rep.body.root_qposadr
     turned = np.unwrap(yaw(rep.states[:, root + 3:root + 7]))
     turned -= turned[0]
-    window = max(1, round(rep.period / rep.timestep))
+    window = max(1, round(rep.period_s / rep.timestep))
     sums = np.concatenate([[0.0], np.cumsum(turned)])
     count = np.minimum(np.arange(1, len(turned) + 1), window)
     turned = (sums[1:] - sums[np.arange(1, len(turned) + 1) - count]) / count
@@ -218,9 +222,10 @@ def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
                   **{f"steer to {c['command_deg']:+.0f} deg at {c['at_s']:g} s": c["passed"]
                      for c in steer}}
     if ep.diverged:
-        yaw_change = turn_rate = None
+        yaw_change = turn_rate = footfall = None
     else:  # until the end: the heading of a fallen body is meaningless
         yaw_change, turn_rate = math.degrees(ep.heading), math.degrees(ep.turn_rate) * 60.0
+        footfall = footfall_report(body, rep.states, run.header.init_qpos, rep.period_s)
     return GaitReport(
         run=str(run.path), candidate=cand.label, generation=cand.generation, index=cand.index,
         planned_s=rep.ctrl.shape[0] * rep.timestep, simulated_s=ep.simulated,
@@ -234,7 +239,8 @@ def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
         fall_time_s=ep.fall_time if ep.fell else None, diverged=ep.diverged,
         max_height_m=ep.max_height, work_j=ep.work, mass_kg=body.mass,
         cost_of_transport=verdict.cost_of_transport, logged_distance_m=cand.distance,
-        learning_s=run.header.duration, checks=checks, limits=asdict(limits), steering=steer)
+        learning_s=run.header.duration, checks=checks, limits=asdict(limits),
+        steering=steer, footfall=footfall)
 
 
 def format_test(result: GaitReport) -> str:
@@ -266,6 +272,8 @@ def format_test(result: GaitReport) -> str:
         f"  energy           work {r.work_j:.1f} J, cost of transport "
         f"{opt(r.cost_of_transport, '.3f')} (mass {r.mass_kg:.2f} kg)",
     ]
+    if r.footfall is not None:
+        lines += format_footfall(r.footfall.as_dict())
     limits = {
         "no divergence": "the simulation stays finite",
         "no fall": "fall allowed" if lim["allow_fall"] else "never falls",

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -81,15 +82,26 @@ def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
         return {**row, **FAILED, "error": f"evogen-analyze robust exited {robust.returncode}: "
                 f"{robust.stderr.strip()[-300:]}"}
     replays = json.loads(robust.stdout)
-    return {**row, **{k: report[k] for k in REPORT_KEYS},
+    return {**row, **{k: report[k] for k in REPORT_KEYS}, "pattern": pattern_of(report),
             "robust_passed": replays["passed"], "robust_total": replays["replays_total"]}
+
+
+def pattern_of(report: dict) -> str | None:
+    """The footfall pattern the test classified ("trot", "walk (lateral sequence)",
+    "unclassified"); None if the replay diverged."""
+    footfall = report.get("footfall")
+    if footfall is None:
+        return None
+    variant = footfall["variant"]
+    return f"{footfall['pattern']} ({variant})" if variant else footfall["pattern"]
 
 
 ROBUST_SEED = 101  # `evogen-analyze robust --seed`: starts no run learned on
 REPORT_KEYS = ("speed_bl_s", "speed_m_s", "fell", "fall_time_s", "drift_ratio",
                "max_abs_yaw_deg", "cost_of_transport", "passed", "checks")
 # A run that did not finish: a failing row with nothing measured, and the error kept.
-FAILED = {**dict.fromkeys(REPORT_KEYS), "fell": False, "passed": False, "checks": {}}
+FAILED = {**dict.fromkeys(REPORT_KEYS), "fell": False, "passed": False, "checks": {},
+          "pattern": None}
 
 
 def _number(value: float | None, digits: int = 2) -> str:
@@ -108,7 +120,7 @@ def provenance(rows: list[dict]) -> str:
     return ", then ".join(f"`{command}` on {date}" for command, date in made)
 
 
-def variant(row: dict) -> str:
+def settings_of(row: dict) -> str:
     """The row's --set overrides ("" for the defaults; rows made before had none)."""
     return " ".join(row.get("settings", []))
 
@@ -126,11 +138,11 @@ def table(rows: list[dict]) -> str:
     """Markdown: one line per creature x sharing, means over seeds."""
     lines = ["| creature | sharing | seeds passing | robustness replays passing | speed (BL/s) "
              "| falls in 60 s | drift ratio | largest yaw (deg) | cost of transport "
-             "| time to learn (s) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| time to learn (s) | footfall pattern |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     groups: dict[tuple[str, str, str], list[dict]] = {}
-    for row in sorted(rows, key=lambda r: (r["creature"], r["sharing"], variant(r), r["seed"])):
-        groups.setdefault((row["creature"], row["sharing"], variant(row)), []).append(row)
+    for row in sorted(rows, key=lambda r: (r["creature"], r["sharing"], settings_of(r), r["seed"])):
+        groups.setdefault((row["creature"], row["sharing"], settings_of(row)), []).append(row)
     if any(v for _, _, v in groups):  # rows of other settings: a column says which
         lines[0] = lines[0].replace("| sharing |", "| sharing | settings |")
         lines[1] += " --- |"
@@ -155,8 +167,15 @@ def table(rows: list[dict]) -> str:
             f"{sum(r['fell'] for r in group)} | {mean_sd([r['drift_ratio'] for r in group])} | "
             f"{mean_sd([r['max_abs_yaw_deg'] for r in group], 0)} | "
             f"{mean_sd([r['cost_of_transport'] for r in group])} | "
-            f"{mean_sd([r['learn_s'] for r in group], 0)} |")
+            f"{mean_sd([r['learn_s'] for r in group], 0)} | {patterns(group)} |")
     return "\n".join(lines)
+
+
+def patterns(group: list[dict]) -> str:
+    """How often each footfall pattern emerged in a group's runs, commonest first ("trot 3,
+    unclassified 2"); "-" for rows measured before the column existed or that diverged."""
+    counts = Counter(r.get("pattern") or "-" for r in group)
+    return ", ".join(f"{name} {n}" for name, n in counts.most_common())
 
 
 SECTIONS = {  # README section: (marker, heading, how a row's run is started)
@@ -181,8 +200,9 @@ def write_readme(rows: list[dict], extra: list[str], section: str) -> None:
         f"{start}\n## {heading}\n\n"
         f"Each row: {how} ({budget}) on a 2-core machine, then `evogen-analyze test RUN.h5 "
         f"--seconds 60` of the run's gait (pass: no fall, at least 1 body length/s, sideways "
-        f"drift <= 0.25 of the distance, yaw within 45°){robust_note}. Means ± std over "
-        f"seeds; made by "
+        f"drift <= 0.25 of the distance, yaw within 45°){robust_note}, and the footfall "
+        f"pattern of that replay ([docs/analysis.md](docs/analysis.md#footfall)). Means ± std "
+        f"over seeds; made by "
         f"{provenance(rows)}."
         f"\n\n{table(rows)}\n{end}")
     if start not in text:
@@ -257,8 +277,8 @@ def main() -> None:
                   f"{'PASS' if row['passed'] else 'fail'}  {error}"
                   f"{_number(row['speed_bl_s'])} BL/s, fell {row['fell']}, "
                   f"drift {_number(row['drift_ratio'])}, "
-                  f"yaw {_number(row['max_abs_yaw_deg'], 0)} deg, learned in "
-                  f"{row['learn_s']:.0f} s", flush=True)
+                  f"yaw {_number(row['max_abs_yaw_deg'], 0)} deg, {row['pattern']}, learned "
+                  f"in {row['learn_s']:.0f} s", flush=True)
     if not args.no_readme:
         write_readme(rows, extra, args.section)
     print(table(rows))
