@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist.config import Config
-from evogen_dist.creatures import Leg, creature_geoms, mujoco_message, world_aabb
+from evogen_dist.creatures import Leg, creature_geoms, mujoco_message, search, world_aabb
 from evogen_dist.runlog import Run
 from evogen_dist.sharing import GenomeMap, build_genome_map
 
@@ -46,6 +46,8 @@ class Body:
     body_length: float  # m, x-extent of the creature at the start pose
     mass: float  # kg, the creature's total mass
     geom_rgba: NDArray[np.float32]  # (G, 4) colours of the creature's geoms
+    # kind -> (J, 2) search intervals from the shape (imported models), as the run used them
+    search_bounds: dict[str, NDArray[np.float64]] | None = None
 
     @property
     def timestep(self) -> float:
@@ -103,6 +105,10 @@ def body_of(run: Run, cfg: Config) -> Body:
             legs.append(Leg(name, tuple(index[m] for m in members), side))
 
     actuator_joint = np.array([index[name] for name in header.actuator_joints])
+    search_bounds = None
+    if cfg.creature.name == "mjcf":  # as creatures.assembly derives them
+        hips = [int(joints[leg.joints[0]]) for leg in legs]
+        search_bounds = search.from_model(model, data, joints, hips, int(free[0]))[0]
     return Body(
         model=model,
         joint_names=tuple(header.joint_names),
@@ -116,6 +122,7 @@ def body_of(run: Run, cfg: Config) -> Body:
         body_length=body_length,
         mass=float(model.body_subtreemass[root]),
         geom_rgba=model.geom_rgba[geoms].copy(),
+        search_bounds=search_bounds,
     )
 
 

@@ -31,7 +31,7 @@ def describe_legs(cfg: Config, creature: Creature, genome_map: GenomeMap,
     names = creature.joint_names
     legs = "; ".join(f"{leg.name} ({_SIDES[leg.side]}: {', '.join(names[j] for j in leg.joints)})"
                      for leg in creature.legs) or "none"
-    lines = [f"legs, {origin}: {legs}"]
+    lines = [*creature.notes, f"legs, {origin}: {legs}"]
     loose = [names[j] for j in np.flatnonzero(creature.leg_of_joint < 0)]
     if loose:
         lines.append(f"joints in no leg, each with its own parameters: {', '.join(loose)}")

@@ -50,6 +50,9 @@ class BodyLike(Protocol):
     joint_names: tuple[str, ...]
     legs: tuple[LegLike, ...]
     joint_axes: NDArray
+    # kind -> (J, 2) each joint's own search interval, used instead of sharing.bounds[kind];
+    # None or absent: sharing.bounds
+    search_bounds: dict[str, NDArray] | None
 
 
 @dataclass(frozen=True)
@@ -65,7 +68,7 @@ class GenomeMap:
     flip: (J,) True where the copied signal changes sign (mirrored axis).
     deviation: (J, 4) genome entry of the joint's own deviation from the copied parameter,
         or -1 (sharing.prior=mirrored only).
-    clip_lower, clip_upper: (4,) bounds of a, omega, theta, lambda once a deviation is added.
+    clip_lower, clip_upper: (J, 4) bounds of a, omega, theta, lambda once a deviation is added.
     prior_scale: a deviation's initial step as a multiple of sigma0 (sharing.prior_scale).
     reference_leg: the leg whose joints are learned and copied (mirrored, or per_joint's
         mirrored prior), or None.
@@ -161,8 +164,18 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
     lower: list[float] = []
     upper: list[float] = []
 
-    def add(name: str, kind: str, *, deviation: bool = False) -> int:
-        lo, hi = sharing.bounds[kind]
+    own_bounds = getattr(body, "search_bounds", None) or {}
+
+    def interval(kind: str, joints: Sequence[int]) -> tuple[float, float]:
+        """sharing.bounds[kind], or the widest of the creature's own intervals of `joints`."""
+        if kind not in own_bounds:
+            return sharing.bounds[kind][0], sharing.bounds[kind][1]
+        rows = own_bounds[kind][list(joints)]
+        return float(rows[:, 0].min()), float(rows[:, 1].max())
+
+    def add(name: str, kind: str, *, joints: Sequence[int] = (), deviation: bool = False
+            ) -> int:
+        lo, hi = interval(kind, joints or range(n_joints))
         if deviation:  # +-(hi - lo): any value in the bounds is reachable from any base
             lo, hi = lo - hi, hi - lo
         names.append(name)
@@ -209,7 +222,8 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
                 continue
             key = (owner[j], kind)
             if key not in entry_of:
-                entry_of[key] = add(f"{body.joint_names[owner[j]]}.{kind}", kind)
+                entry_of[key] = add(f"{body.joint_names[owner[j]]}.{kind}", kind,
+                                    joints=[owner[j]])
             source[j, KIND_INDEX[kind]] = entry_of[key]
     deviation = np.full((n_joints, 4), _FIXED)
     if prior:
@@ -217,11 +231,12 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig) -> GenomeMap:
             for kind in free:
                 if not (kind == "omega" and shared_omega):
                     deviation[j, KIND_INDEX[kind]] = add(
-                        f"{body.joint_names[j]}.{kind}.deviation", kind, deviation=True)
+                        f"{body.joint_names[j]}.{kind}.deviation", kind, joints=[j],
+                        deviation=True)
     fixed = np.array([sharing.fixed.get(k, 0.0) for k in PARAM_KINDS])
-    clip_lower, clip_upper = (np.array([sharing.bounds[k][side] for k in PARAM_KINDS])
-                              for side in (0, 1))
-    clip_lower[KIND_INDEX["theta"]], clip_upper[KIND_INDEX["theta"]] = -np.inf, np.inf
+    clip_lower, clip_upper = (np.array([[interval(k, [j])[side] for k in PARAM_KINDS]
+                                        for j in range(n_joints)]) for side in (0, 1))
+    clip_lower[:, KIND_INDEX["theta"]], clip_upper[:, KIND_INDEX["theta"]] = -np.inf, np.inf
     return GenomeMap(
         names=tuple(names), lower=np.array(lower), upper=np.array(upper), source=source,
         fixed=fixed, phase_source=phase_source, phase_fixed=phase_fixed, flip=flip,

@@ -5,15 +5,21 @@ words (line numbers included) when a file does not parse."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import h5py
+import mujoco
+import numpy as np
 import pytest
 
 from conftest import TINY, compose_config, run_cli
 from evogen_dist.config import ConfigError, CreatureConfig, SharingConfig
 from evogen_dist.creatures import build_creature
 from evogen_dist.sharing import build_genome_map
+
+from evogen_dist.analysis.body import body_of, genome_map
+from evogen_dist.analysis.runs import config, load
 
 DATA = Path(__file__).resolve().parent / "data"
 CENTIPEDE = DATA / "centipede.xml"
@@ -122,3 +128,58 @@ def test_an_existing_file_names_the_override_that_replaces_it(workdir):
     assert proc.returncode == 2
     assert "run.overwrite=true" in proc.stderr and "overwrite=True" not in proc.stderr
     assert (workdir / "taken.h5").read_bytes() == b"precious"
+
+
+def test_search_intervals_come_from_the_shape():
+    """Magnitudes up to half each joint's range (at most 1 rad); frequencies from the hip
+    height like a pendulum's, so the 0.12 m centipede steps faster than the 0.3 m robot dog."""
+    small, large = (build_creature(CreatureConfig(name="mjcf", path=str(DATA / name)),
+                                   timestep=0.004) for name in ("centipede.xml", "robot_dog.xml"))
+    for creature in (small, large):
+        half = (creature.joint_range[:, 1] - creature.joint_range[:, 0]) / 2
+        np.testing.assert_allclose(creature.search_bounds["a"][:, 1], np.minimum(half, 1.0))
+        np.testing.assert_array_equal(creature.search_bounds["a"][:, 0], 0.0)
+        gmap = build_genome_map(creature, SharingConfig(mode="mirrored"))
+        reference = next(leg for leg in creature.legs if leg.name == gmap.reference_leg)
+        for j in reference.joints:
+            entry = gmap.names.index(f"{creature.joint_names[j]}.a")
+            assert gmap.upper[entry] == creature.search_bounds["a"][j, 1]
+        omega = gmap.names.index("omega")
+        assert (gmap.lower[omega], gmap.upper[omega]) == tuple(creature.search_bounds["omega"][0])
+    hip_height = {}
+    for creature in (small, large):
+        model = creature.model()
+        data = mujoco.MjData(model)
+        data.qpos[:] = creature.init_qpos
+        mujoco.mj_forward(model, data)
+        hips = [model.joint(creature.joint_names[leg.joints[0]]).id for leg in creature.legs]
+        hip_height[creature.name] = float(np.mean(data.xanchor[hips, 2]))
+        f0 = math.sqrt(9.81 / hip_height[creature.name]) / (2 * math.pi)
+        np.testing.assert_allclose(creature.search_bounds["omega"][0],
+                                   2 * math.pi * f0 * np.array([0.6, 3.5]))
+    assert hip_height["centipede"] < 0.15 < 0.25 < hip_height["robot_dog"]
+
+
+def test_built_ins_keep_the_configured_intervals():
+    creature = build_creature(CreatureConfig(name="quadruped"), timestep=0.004)
+    assert creature.search_bounds is None and creature.notes == ()
+    sharing = SharingConfig(mode="mirrored")
+    gmap = build_genome_map(creature, sharing)
+    for name, low, high in zip(gmap.names, gmap.lower, gmap.upper):
+        kind = "phase" if name.startswith("phase.") else name.split(".")[-1]
+        assert [low, high] == sharing.bounds[kind]
+
+
+@pytest.mark.integration
+def test_what_was_taken_from_the_file_is_said_and_analysis_rebuilds_the_genome(workdir):
+    proc = run_cli([*QUICK, "creature=mjcf", f"creature.path={DATA / 'ant_like.xml'}",
+                    "sharing=per_joint", "sharing.prior=mirrored", "run.path=ant.h5"])
+    assert proc.returncode == 0, proc.stderr
+    said = proc.stdout + proc.stderr
+    assert "servo torque limits from the file's actuators: 8 of 8 joints, 30 to 30 N m" in said
+    assert "standing pose: the file's qpos0 (it has no keyframe home)" in said
+    assert "search intervals from the shape: a up to half each joint's range" in said
+    run = load(workdir / "ant.h5")
+    cfg = config(run)
+    body = body_of(run, cfg)
+    assert genome_map(run, cfg, body).names == tuple(run.header.genome_names)

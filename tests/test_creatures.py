@@ -109,8 +109,8 @@ def test_actuator_i_drives_hinge_i(creature: Creature) -> None:
     assert model.jnt_dofadr[root] == creature.root_qveladr
 
 
-def test_servos_share_the_gains(creature: Creature) -> None:
-    cfg = CreatureConfig()
+def test_servos_share_the_gains(built_in: Creature) -> None:
+    creature, cfg = built_in, CreatureConfig()
     model = creature.model()
     gravity = float(np.linalg.norm(model.opt.gravity))
     assert creature.tau_ref == pytest.approx(creature.mass * gravity * creature.standing_height,
@@ -364,6 +364,36 @@ def test_ant_like_with_include_motors_and_degrees() -> None:
     assert creature.center[right_knee] == pytest.approx(math.radians(-30), abs=1e-6)
     assert model.ngeom == 14  # the creature's 13 and our floor
     assert model.opt.timestep == TIMESTEP  # not the file's 0.01
+
+
+def test_a_files_actuator_strengths_become_the_servos_torque_limits(tmp_path: Path) -> None:
+    """ant_like's motors: gear 30 x ctrl 1, or a forcerange below that; a joint's
+    actuatorfrcrange caps both, and a joint without an actuator of its own gets m g h's."""
+    text = (DATA / "ant_like.xml").read_text()
+    text = text.replace('<motor joint="FrontLeftHip"',
+                        '<motor forcelimited="true" forcerange="-0.4 0.4" joint="FrontLeftHip"')
+    text = text.replace('<motor joint="BackRightKnee"/>', '')
+    assert text.count("joint=\"") == 7 + 1  # seven motors and a sensor
+    (tmp_path / "ant_like.xml").write_text(text)
+    legs = (DATA / "ant_like_legs.xml").read_text()
+    (tmp_path / "ant_like_legs.xml").write_text(
+        legs.replace('name="FrontLeftKnee"', 'name="FrontLeftKnee" actuatorfrcrange="-7 7"'))
+    creature = build_creature(_mjcf(tmp_path / "ant_like.xml"), timestep=TIMESTEP)
+    model = creature.model()
+    limit = dict(zip(creature.joint_names, model.actuator_forcerange[:, 1]))
+    derived = CreatureConfig().torque_scale * creature.tau_ref
+    assert limit["FrontLeftHip"] == pytest.approx(12.0)
+    assert limit["FrontLeftKnee"] == pytest.approx(7.0)
+    assert limit["BackLeftHip"] == pytest.approx(30.0)
+    assert limit["BackRightKnee"] == pytest.approx(derived, rel=1e-5)
+    # the stiffness keeps the built-ins' proportion to the torque limit
+    kp = model.actuator_gainprm[:, 0]
+    np.testing.assert_allclose(kp / model.actuator_forcerange[:, 1],
+                               CreatureConfig().kp_scale / CreatureConfig().torque_scale,
+                               rtol=1e-5)
+    said = "\n".join(creature.notes)
+    assert "servo torque limits from the file's actuators: 7 of 8 joints, 7 to 30 N m" in said
+    assert "servo torque limits derived for 1 joints" in said
 
 
 def test_mesh_crawler_assets_travel_with_the_xml() -> None:

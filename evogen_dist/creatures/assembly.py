@@ -3,20 +3,22 @@ description read back from the compiled model."""
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist.config import ConfigError, CreatureConfig
+from evogen_dist.creatures import search
 from evogen_dist.creatures.records import (FLOOR, FREE, FRICTION, PLANE, TRACK_CAMERA, Creature,
-                                           Draft, Leg, compile_spec)
+                                           Draft, Leg, compile_spec, joint_range_of)
 
 
 def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
     """Floor, servos, standing keyframe, camera and lights; then describe the saved model."""
     spec = draft.spec
+    if draft.scale_search and spec.option.timestep != timestep:
+        draft.notes.append(f"timestep {timestep * 1e3:g} ms (sim.timestep), not the file's "
+                           f"{spec.option.timestep * 1e3:g} ms")
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     if not any(g.type == PLANE for g in spec.worldbody.geoms):
@@ -35,9 +37,16 @@ def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
     tau_ref = mass * float(np.linalg.norm(bare.opt.gravity)) * float(qpos[root_adr + 2])
 
     armature = cfg.armature_scale * mass * float(qpos[root_adr + 2]) ** 2
+    derived_torque = cfg.torque_scale * tau_ref
     for joint in draft.joints:
-        _add_servo(spec, joint, joint_range_of(bare, bare.joint(joint).id), cfg, tau_ref)
+        torque = draft.torque_limits.get(joint, derived_torque)
+        # A file's torque limit keeps the servo's stiffness in the built-ins' proportion to it.
+        kp = cfg.kp_scale * tau_ref * (torque / derived_torque if derived_torque > 0 else 1.0)
+        _add_servo(spec, joint, joint_range_of(bare, bare.joint(joint).id), kp=kp,
+                   torque=torque, dampratio=cfg.dampratio)
         spec.joint(joint).armature = max(spec.joint(joint).armature, armature)
+    if draft.scale_search:
+        draft.notes += _servo_notes(draft, bare, derived_torque, armature)
     center = [float(qpos[bare.joint(j).qposadr[0]]) for j in draft.joints]
     spec.add_key(name="home", qpos=qpos.tolist(), ctrl=center)
     # qpos0 puts the root where it stands, so the tracking camera's offset is the intended one.
@@ -49,16 +58,34 @@ def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
     return _describe(spec.to_xml(), draft, tau_ref)
 
 
+def _servo_notes(draft: Draft, bare: mujoco.MjModel, derived_torque: float,
+                 armature: float) -> list[str]:
+    """Log lines: servo strengths, ranges and armature, from the file or derived."""
+    ids = [bare.joint(j).id for j in draft.joints]
+    from_file = [draft.torque_limits[j] for j in draft.joints if j in draft.torque_limits]
+    lines = []
+    if from_file:
+        lines.append(f"servo torque limits from the file's actuators: {len(from_file)} of "
+                     f"{len(ids)} joints, {min(from_file):.3g} to {max(from_file):.3g} N m; kp "
+                     "in the built-ins' proportion to them (kp_scale / torque_scale)")
+    if len(from_file) < len(ids):
+        lines.append(f"servo torque limits derived for {len(ids) - len(from_file)} joints "
+                     f"(the file's actuators give none): torque_scale x m g h = "
+                     f"{derived_torque:.3g} N m")
+    unlimited = [j for j, i in zip(draft.joints, ids) if not bare.jnt_limited[i]]
+    lines.append(f"joint ranges from the file: {len(ids) - len(unlimited)} of {len(ids)}"
+                 + (f"; unlimited, searched in [-pi, pi]: {', '.join(unlimited)}"
+                    if unlimited else ""))
+    dofs = bare.jnt_dofadr[ids]
+    raised = int(np.sum(bare.dof_armature[dofs] < armature))
+    lines.append(f"damping and armature from the file; armature raised to armature_scale x "
+                 f"m h^2 = {armature:.3g} kg m^2 on {raised} of {len(ids)} joints")
+    return lines
+
+
 def free_joint(model: mujoco.MjModel, body: int) -> int:
     """Id of the free joint of `body`."""
     return int(np.flatnonzero((model.jnt_bodyid == body) & (model.jnt_type == FREE))[0])
-
-
-def joint_range_of(model: mujoco.MjModel, joint: int) -> tuple[float, float]:
-    """A hinge's range in rad; [-pi, pi] when unlimited."""
-    if model.jnt_limited[joint]:
-        return float(model.jnt_range[joint, 0]), float(model.jnt_range[joint, 1])
-    return -math.pi, math.pi
 
 
 def creature_geoms(model: mujoco.MjModel, root: int) -> NDArray[np.int_]:
@@ -99,15 +126,16 @@ def _standing_qpos(model: mujoco.MjModel, draft: Draft) -> NDArray[np.float64]:
     return qpos
 
 
-def _add_servo(spec: mujoco.MjSpec, joint: str, joint_range: tuple[float, float],
-               cfg: CreatureConfig, tau_ref: float) -> None:
-    """The shared PD position servo on `joint`, named after it."""
+def _add_servo(spec: mujoco.MjSpec, joint: str, joint_range: tuple[float, float], *,
+               kp: float, torque: float, dampratio: float) -> None:
+    """A PD position servo on `joint`, named after it: stiffness kp (N m/rad), torque limited
+    to +-torque (N m), target limited to joint_range (rad)."""
     servo = spec.add_actuator(name=joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-    servo.set_to_position(kp=cfg.kp_scale * tau_ref, dampratio=cfg.dampratio)
+    servo.set_to_position(kp=kp, dampratio=dampratio)
     servo.gear = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     servo.ctrlrange = list(joint_range)
     servo.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    servo.forcerange = [-cfg.torque_scale * tau_ref, cfg.torque_scale * tau_ref]
+    servo.forcerange = [-torque, torque]
     servo.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
 
@@ -205,6 +233,13 @@ def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
         return array
 
     init_qpos = frozen(data.qpos)
+    joint_range = frozen([joint_range_of(model, j) for j in joints])
+    search_bounds, notes = None, tuple(draft.notes)
+    if draft.scale_search:
+        hips = [model.joint(names[0]).id for _, names in draft.legs]
+        bounds, hip_height = search.from_model(model, data, joints, hips, root_joint)
+        search_bounds = {kind: frozen(b) for kind, b in bounds.items()}
+        notes += (search.describe(search_bounds, hip_height),)
     return Creature(
         name=draft.name,
         xml=xml,
@@ -213,7 +248,7 @@ def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
         legs=tuple(legs),
         joint_axes=frozen(data.xaxis[joints]),
         center=frozen(init_qpos[model.jnt_qposadr[joints]]),
-        joint_range=frozen([joint_range_of(model, j) for j in joints]),
+        joint_range=joint_range,
         init_qpos=init_qpos,
         init_qvel=frozen(np.zeros(model.nv)),
         root_qposadr=int(model.jnt_qposadr[root_joint]),
@@ -225,4 +260,6 @@ def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
         joint_qposadr=frozen(model.jnt_qposadr[joints]),
         joint_dofadr=frozen(model.jnt_dofadr[joints]),
         leg_of_joint=frozen(leg_of_joint),
+        search_bounds=search_bounds,
+        notes=notes,
     )

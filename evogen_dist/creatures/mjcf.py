@@ -1,11 +1,12 @@
-"""User MJCF files (creature=mjcf): parse, gather assets, strip actuators, sensors and
-keyframes, and find the legs."""
+"""User MJCF files (creature=mjcf): parse, gather assets, read the file's actuator strengths,
+strip actuators, sensors and keyframes, and find the legs."""
 
 from __future__ import annotations
 
 import os
 
 import mujoco
+import numpy as np
 
 from evogen_dist.config import ConfigError, CreatureConfig, creature_label
 from evogen_dist.creatures.records import FREE, HINGE, Draft, compile_spec, mujoco_message
@@ -36,11 +37,43 @@ def load_mjcf(cfg: CreatureConfig) -> Draft:
     original = compile_spec(spec, label)  # for keyframe "home" and the model order of the joints
     hinges.sort(key=lambda name: original.joint(name).id)
     home = original.key("home").qpos.copy() if any(k.name == "home" for k in spec.keys) else None
+    notes = ["standing pose: " + ("the file's keyframe home" if home is not None else
+                                  "the file's qpos0 (it has no keyframe home)")]
+    torque_limits = file_torque_limits(original, hinges)
     for element in [*spec.actuators, *spec.sensors, *spec.keys]:
         spec.delete(element)
     legs = _legs_from_config(cfg, hinges) if cfg.legs else _legs_from_tree(root)
     return Draft(creature_label(cfg.name, path), spec, root, hinges, legs, {}, home, [], assets,
-                 label)
+                 label, torque_limits=torque_limits, notes=notes, scale_search=True)
+
+
+def file_torque_limits(model: mujoco.MjModel, hinges: list[str]) -> dict[str, float]:
+    """{hinge: the largest torque (N m) the file's own actuators and joint limits allow it}, for
+    the hinges the file says it of: |gear| x an actuator's largest force, which its forcerange
+    and, for a motor, |gain x ctrlrange| limit; a joint's actuatorfrcrange caps it. Position
+    servos without a forcerange, tendon and other transmissions say nothing about one joint."""
+    limits: dict[str, float] = {}
+    for name in hinges:
+        joint = model.joint(name).id
+        on_joint = np.flatnonzero((model.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT)
+                                  & (model.actuator_trnid[:, 0] == joint))
+        strengths = []
+        for a in on_joint:
+            forces = []  # the actuator's largest force, by each limit that applies
+            if model.actuator_forcelimited[a]:
+                forces.append(float(np.abs(model.actuator_forcerange[a]).max()))
+            if (model.actuator_gaintype[a] == mujoco.mjtGain.mjGAIN_FIXED
+                    and model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_NONE
+                    and model.actuator_ctrllimited[a]):  # a motor: force = gain ctrl
+                forces.append(abs(float(model.actuator_gainprm[a, 0]))
+                              * float(np.abs(model.actuator_ctrlrange[a]).max()))
+            if forces:
+                strengths.append(abs(float(model.actuator_gear[a, 0])) * min(forces))
+        if model.jnt_actfrclimited[joint]:
+            strengths = [min([*strengths, float(np.abs(model.jnt_actfrcrange[joint]).max())])]
+        if strengths and max(strengths) > 0:
+            limits[name] = max(strengths)
+    return limits
 
 
 def _gather_assets(spec: mujoco.MjSpec, label: str) -> dict[str, bytes]:

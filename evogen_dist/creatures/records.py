@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -52,6 +53,10 @@ class Creature:
     joint_qposadr: NDArray[np.int_]  # (J,) qpos address of each actuated joint
     joint_dofadr: NDArray[np.int_]  # (J,) qvel address of each actuated joint
     leg_of_joint: NDArray[np.int_]  # (J,) index into legs, -1 for a joint in no leg
+    # kind ("a", "omega") -> (J, 2) search interval of each joint, from the shape (imported
+    # models; creatures.search); None: sharing.bounds (the built-ins).
+    search_bounds: dict[str, NDArray[np.float64]] | None = None
+    notes: tuple[str, ...] = ()  # what was taken from the file and what was derived, for the log
 
     def model(self) -> mujoco.MjModel:
         """Compile `xml` with `assets`: a fresh model on every call (about 10 ms)."""
@@ -72,6 +77,11 @@ class Draft:
     feet: list[str]  # geoms that must all touch the floor when standing (built-ins)
     assets: dict[str, bytes]
     label: str  # what error messages name: "creature.path: FILE" or "creature.name: NAME"
+    # Imported models: joint -> the file's actuator torque limit, N m (creatures.mjcf), and
+    # notes on what else was taken from the file; search intervals from the shape.
+    torque_limits: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    scale_search: bool = False
 
 
 def mujoco_message(err: Exception) -> str:
@@ -90,3 +100,10 @@ def compile_spec(spec: mujoco.MjSpec, label: str) -> mujoco.MjModel:
         return spec.compile()
     except ValueError as err:
         raise ConfigError(f"{label} does not compile: {mujoco_message(err)}") from None
+
+
+def joint_range_of(model: mujoco.MjModel, joint: int) -> tuple[float, float]:
+    """A hinge's range in rad; [-pi, pi] when unlimited."""
+    if model.jnt_limited[joint]:
+        return float(model.jnt_range[joint, 0]), float(model.jnt_range[joint, 1])
+    return -math.pi, math.pi
