@@ -457,6 +457,40 @@ def test_our_own_xml_loads_back_as_mjcf(built_in: Creature, tmp_path: Path) -> N
     np.testing.assert_allclose(again.init_qpos, built_in.init_qpos, atol=1e-6)
 
 
+_LEG = """<body name="{n}" pos="{x} {y} 0"><joint name="{n}_hip" axis="0 1 0" range="-1 1"/>
+  <geom type="capsule" fromto="0 0 0 0 0 -0.15" size="0.02"/>
+  <body pos="0 0 -0.15"><joint name="{n}_knee" axis="0 1 0" range="-1.5 0"/>
+  <geom type="capsule" fromto="0 0 0 0 0 -0.15" size="0.02"/></body></body>"""
+_BARE = """<mujoco><compiler angle="radian"/><option cone="elliptic"/><worldbody>
+  <body name="torso" pos="0 0 1"><freejoint/>
+  <geom type="box" size="0.2 0.1 0.03"/>{legs}</body></worldbody>{rest}</mujoco>"""
+
+
+@pytest.mark.parametrize("rest", [
+    "",  # no actuators, no keyframe, no floor
+    "<actuator>" + "".join(f'<motor joint="{n}_{j}" gear="5" ctrlrange="-1 1"/>'
+                           for n in ("fl", "fr", "hl", "hr") for j in ("hip", "knee"))
+    + '</actuator><keyframe><key name="home" qpos="0 0 0.5 1 0 0 0' + " 0.3 -0.6" * 4
+    + '" ctrl="' + " 0.1" * 8 + '"/></keyframe>',  # motors and a keyframe with ctrl
+])
+def test_bare_models_stand_on_the_floor_we_add(tmp_path: Path, rest: str) -> None:
+    legs = "".join(_LEG.format(n=n, x=x, y=y) for n, x, y in
+                   [("fl", 0.15, 0.1), ("fr", 0.15, -0.1), ("hl", -0.15, 0.1),
+                    ("hr", -0.15, -0.1)])
+    creature = build_creature(_mjcf(_write(tmp_path, _BARE.format(legs=legs, rest=rest))),
+                              timestep=0.004)
+    model = creature.model()
+    assert model.nu == 8 and model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    assert [leg.name for leg in creature.legs] == ["fl", "fr", "hl", "hr"]
+    keyed = bool(rest)
+    np.testing.assert_allclose(creature.center, [0.3, -0.6] * 4 if keyed else 0.0)
+    np.testing.assert_allclose(model.key("home").ctrl, creature.center, atol=1e-6)
+    _, data = _hold_still(creature, 2.0, 0.004)
+    root = creature.root_qposadr
+    assert _tilt_deg(data.qpos[root + 3:root + 7]) < 10.0
+    assert data.qpos[root + 2] > 0.8 * creature.standing_height
+
+
 # --- errors ----------------------------------------------------------------------------------
 
 
