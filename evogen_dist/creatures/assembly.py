@@ -16,7 +16,7 @@ from evogen_dist.creatures.records import (FLOOR, FREE, FRICTION, PLANE, TRACK_C
 def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
     """Floor, servos, standing keyframe, camera and lights; then describe the saved model."""
     spec = draft.spec
-    if draft.scale_search and spec.option.timestep != timestep:
+    if draft.imported and spec.option.timestep != timestep:
         draft.notes.append(f"timestep {timestep * 1e3:g} ms (sim.timestep), not the file's "
                            f"{spec.option.timestep * 1e3:g} ms")
     spec.option.timestep = timestep
@@ -45,7 +45,7 @@ def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
         _add_servo(spec, joint, joint_range_of(bare, bare.joint(joint).id), kp=kp,
                    torque=torque, dampratio=cfg.dampratio)
         spec.joint(joint).armature = max(spec.joint(joint).armature, armature)
-    if draft.scale_search:
+    if draft.imported:
         draft.notes += _servo_notes(draft, bare, derived_torque, armature)
     center = [float(qpos[bare.joint(j).qposadr[0]]) for j in draft.joints]
     spec.add_key(name="home", qpos=qpos.tolist(), ctrl=center)
@@ -74,7 +74,7 @@ def _servo_notes(draft: Draft, bare: mujoco.MjModel, derived_torque: float,
                      f"{derived_torque:.3g} N m")
     unlimited = [j for j, i in zip(draft.joints, ids) if not bare.jnt_limited[i]]
     lines.append(f"joint ranges from the file: {len(ids) - len(unlimited)} of {len(ids)}"
-                 + (f"; unlimited, searched in [-pi, pi]: {', '.join(unlimited)}"
+                 + (f"; unlimited (targets within [-pi, pi]): {', '.join(unlimited)}"
                     if unlimited else ""))
     dofs = bare.jnt_dofadr[ids]
     raised = int(np.sum(bare.dof_armature[dofs] < armature))
@@ -233,9 +233,8 @@ def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
         return array
 
     init_qpos = frozen(data.qpos)
-    joint_range = frozen([joint_range_of(model, j) for j in joints])
     search_bounds, notes = None, tuple(draft.notes)
-    if draft.scale_search:
+    if draft.imported:
         hips = [model.joint(names[0]).id for _, names in draft.legs]
         bounds, hip_height = search.from_model(model, data, joints, hips, root_joint)
         search_bounds = {kind: frozen(b) for kind, b in bounds.items()}
@@ -248,7 +247,7 @@ def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
         legs=tuple(legs),
         joint_axes=frozen(data.xaxis[joints]),
         center=frozen(init_qpos[model.jnt_qposadr[joints]]),
-        joint_range=joint_range,
+        joint_range=frozen([joint_range_of(model, j) for j in joints]),
         init_qpos=init_qpos,
         init_qvel=frozen(np.zeros(model.nv)),
         root_qposadr=int(model.jnt_qposadr[root_joint]),

@@ -44,7 +44,7 @@ def load_mjcf(cfg: CreatureConfig) -> Draft:
         spec.delete(element)
     legs = _legs_from_config(cfg, hinges) if cfg.legs else _legs_from_tree(root)
     return Draft(creature_label(cfg.name, path), spec, root, hinges, legs, {}, home, [], assets,
-                 label, torque_limits=torque_limits, notes=notes, scale_search=True)
+                 label, torque_limits=torque_limits, notes=notes, imported=True)
 
 
 def file_torque_limits(model: mujoco.MjModel, hinges: list[str]) -> dict[str, float]:

@@ -77,11 +77,11 @@ class Draft:
     feet: list[str]  # geoms that must all touch the floor when standing (built-ins)
     assets: dict[str, bytes]
     label: str  # what error messages name: "creature.path: FILE" or "creature.name: NAME"
-    # Imported models: joint -> the file's actuator torque limit, N m (creatures.mjcf), and
-    # notes on what else was taken from the file; search intervals from the shape.
+    # A user's file (creature=mjcf): joint -> its actuators' torque limit, N m (creatures.mjcf),
+    # notes on what was taken from it; its search intervals come from its shape.
     torque_limits: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
-    scale_search: bool = False
+    imported: bool = False
 
 
 def mujoco_message(err: Exception) -> str:
