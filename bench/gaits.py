@@ -6,6 +6,8 @@ and README's results table (between <!-- results:start --> and <!-- results:end 
     python bench/gaits.py --creatures quadruped --sharing mirrored --seeds 0 --generations 5
     python bench/gaits.py --table-only          # README's table from bench/results/gaits.json
     python bench/gaits.py --section byo --creatures tests/data/ant_like.xml,...  # MJCF files
+    python bench/models.py && python bench/gaits.py --section byo --sharing mirrored \
+        --creatures bench/models/go1/go1.xml,bench/models/ant/ant.xml,...  # public models
 
 Benchmark-class: the full grid takes about half an hour on a 2-core machine. A tiny version
 runs in tests/test_gaits_smoke.py.
