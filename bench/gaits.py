@@ -28,6 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 RESULTS = ROOT / "bench" / "results" / "gaits.json"
+MODELS = ROOT / "bench" / "models"  # where bench/models.py puts the public models
 
 
 def creature_overrides(creature: str) -> list[str]:
@@ -38,8 +39,12 @@ def creature_overrides(creature: str) -> list[str]:
 
 
 def row_label(creature: str) -> str:
-    """A row's creature: the built-in's name, or the MJCF file's name."""
-    return Path(creature).name if creature.endswith(".xml") else creature
+    """A row's creature: the built-in's name, or the MJCF file's name (with its folder for a
+    model of bench/models.py, whose file names alone can clash: dm_quadruped/quadruped.xml)."""
+    if not creature.endswith(".xml"):
+        return creature
+    path = Path(creature).resolve()
+    return (str(path.relative_to(MODELS)) if path.is_relative_to(MODELS) else path.name)
 
 
 def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
