@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist.config import Config
-from evogen_dist.creatures import Leg, creature_geoms, mujoco_message
+from evogen_dist.creatures import Leg, creature_geoms, mujoco_message, search
 from evogen_dist.runlog import Run
 from evogen_dist.sharing import GenomeMap, build_genome_map
 
@@ -41,6 +41,8 @@ class Body:
     body_length: float  # m, x-extent of the creature at the start pose
     mass: float  # kg, the creature's total mass
     geom_rgba: NDArray[np.float32]  # (G, 4) colours of the creature's geoms
+    # kind -> (J, 2) search intervals from the shape (imported models), as the run used them
+    search_bounds: dict[str, NDArray[np.float64]] | None = None
 
     @property
     def timestep(self) -> float:
@@ -80,11 +82,20 @@ def body_of(run: Run, cfg: Config) -> Body:
         raise AnalysisError(f"{run.path}: the logged model has no free joint at qpos "
                             f"address {described.root_qposadr}")
     root = int(model.jnt_bodyid[free[0]])
+    legs = tuple(Leg(leg.name, tuple(index[name] for name in leg.joints), leg.side)
+                 for leg in described.legs)
+    search_bounds = None
+    if cfg.creature.name == "mjcf":  # as creatures.assembly derived them, at the start pose
+        joints = np.array([model.joint(name).id for name in header.joint_names])
+        data = mujoco.MjData(model)
+        data.qpos[:] = header.init_qpos
+        mujoco.mj_forward(model, data)
+        hips = [int(joints[leg.joints[0]]) for leg in legs]
+        search_bounds = search.from_model(model, data, joints, hips, int(free[0]))[0]
     return Body(
         model=model,
         joint_names=tuple(header.joint_names),
-        legs=tuple(Leg(leg.name, tuple(index[name] for name in leg.joints), leg.side)
-                   for leg in described.legs),
+        legs=legs,
         joint_axes=np.asarray(described.joint_axes),
         actuator_joint=actuator_joint,
         ctrl_range=model.actuator_ctrlrange.copy(),
@@ -94,6 +105,7 @@ def body_of(run: Run, cfg: Config) -> Body:
         body_length=described.body_length,
         mass=described.mass,
         geom_rgba=model.geom_rgba[creature_geoms(model, root)].copy(),
+        search_bounds=search_bounds,
     )
 
 

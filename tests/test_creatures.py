@@ -109,8 +109,8 @@ def test_actuator_i_drives_hinge_i(creature: Creature) -> None:
     assert model.jnt_dofadr[root] == creature.root_qveladr
 
 
-def test_servos_share_the_gains(creature: Creature) -> None:
-    cfg = CreatureConfig()
+def test_servos_share_the_gains(built_in: Creature) -> None:
+    creature, cfg = built_in, CreatureConfig()
     model = creature.model()
     gravity = float(np.linalg.norm(model.opt.gravity))
     assert creature.tau_ref == pytest.approx(creature.mass * gravity * creature.standing_height,
@@ -366,6 +366,36 @@ def test_ant_like_with_include_motors_and_degrees() -> None:
     assert model.opt.timestep == TIMESTEP  # not the file's 0.01
 
 
+def test_a_files_actuator_strengths_become_the_servos_torque_limits(tmp_path: Path) -> None:
+    """ant_like's motors: gear 30 x ctrl 1, or a forcerange below that; a joint's
+    actuatorfrcrange caps both, and a joint without an actuator of its own gets m g h's."""
+    text = (DATA / "ant_like.xml").read_text()
+    text = text.replace('<motor joint="FrontLeftHip"',
+                        '<motor forcelimited="true" forcerange="-0.4 0.4" joint="FrontLeftHip"')
+    text = text.replace('<motor joint="BackRightKnee"/>', '')
+    assert text.count("joint=\"") == 7 + 1  # seven motors and a sensor
+    (tmp_path / "ant_like.xml").write_text(text)
+    legs = (DATA / "ant_like_legs.xml").read_text()
+    (tmp_path / "ant_like_legs.xml").write_text(
+        legs.replace('name="FrontLeftKnee"', 'name="FrontLeftKnee" actuatorfrcrange="-7 7"'))
+    creature = build_creature(_mjcf(tmp_path / "ant_like.xml"), timestep=TIMESTEP)
+    model = creature.model()
+    limit = dict(zip(creature.joint_names, model.actuator_forcerange[:, 1]))
+    derived = CreatureConfig().torque_scale * creature.tau_ref
+    assert limit["FrontLeftHip"] == pytest.approx(12.0)
+    assert limit["FrontLeftKnee"] == pytest.approx(7.0)
+    assert limit["BackLeftHip"] == pytest.approx(30.0)
+    assert limit["BackRightKnee"] == pytest.approx(derived, rel=1e-5)
+    # the stiffness keeps the built-ins' proportion to the torque limit
+    kp = model.actuator_gainprm[:, 0]
+    np.testing.assert_allclose(kp / model.actuator_forcerange[:, 1],
+                               CreatureConfig().kp_scale / CreatureConfig().torque_scale,
+                               rtol=1e-5)
+    said = "\n".join(creature.notes)
+    assert "servo torque limits from the file's actuators: 7 of 8 joints, 7 to 30 N m" in said
+    assert "servo torque limits derived for 1 joints" in said
+
+
 def test_mesh_crawler_assets_travel_with_the_xml() -> None:
     creature = build_creature(_mjcf(DATA / "mesh_crawler.xml"), timestep=TIMESTEP)
     assert creature.assets == {"hull.obj": (DATA / "meshes" / "hull.obj").read_bytes()}
@@ -425,6 +455,40 @@ def test_our_own_xml_loads_back_as_mjcf(built_in: Creature, tmp_path: Path) -> N
         (leg.name, leg.side, leg.joints) for leg in built_in.legs]
     np.testing.assert_allclose(again.center[:len(built_in.center)], built_in.center, atol=1e-6)
     np.testing.assert_allclose(again.init_qpos, built_in.init_qpos, atol=1e-6)
+
+
+_LEG = """<body name="{n}" pos="{x} {y} 0"><joint name="{n}_hip" axis="0 1 0" range="-1 1"/>
+  <geom type="capsule" fromto="0 0 0 0 0 -0.15" size="0.02"/>
+  <body pos="0 0 -0.15"><joint name="{n}_knee" axis="0 1 0" range="-1.5 0"/>
+  <geom type="capsule" fromto="0 0 0 0 0 -0.15" size="0.02"/></body></body>"""
+_BARE = """<mujoco><compiler angle="radian"/><option cone="elliptic"/><worldbody>
+  <body name="torso" pos="0 0 1"><freejoint/>
+  <geom type="box" size="0.2 0.1 0.03"/>{legs}</body></worldbody>{rest}</mujoco>"""
+
+
+@pytest.mark.parametrize("rest", [
+    "",  # no actuators, no keyframe, no floor
+    "<actuator>" + "".join(f'<motor joint="{n}_{j}" gear="5" ctrlrange="-1 1"/>'
+                           for n in ("fl", "fr", "hl", "hr") for j in ("hip", "knee"))
+    + '</actuator><keyframe><key name="home" qpos="0 0 0.5 1 0 0 0' + " 0.3 -0.6" * 4
+    + '" ctrl="' + " 0.1" * 8 + '"/></keyframe>',  # motors and a keyframe with ctrl
+])
+def test_bare_models_stand_on_the_floor_we_add(tmp_path: Path, rest: str) -> None:
+    legs = "".join(_LEG.format(n=n, x=x, y=y) for n, x, y in
+                   [("fl", 0.15, 0.1), ("fr", 0.15, -0.1), ("hl", -0.15, 0.1),
+                    ("hr", -0.15, -0.1)])
+    creature = build_creature(_mjcf(_write(tmp_path, _BARE.format(legs=legs, rest=rest))),
+                              timestep=0.004)
+    model = creature.model()
+    assert model.nu == 8 and model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    assert [leg.name for leg in creature.legs] == ["fl", "fr", "hl", "hr"]
+    keyed = bool(rest)
+    np.testing.assert_allclose(creature.center, [0.3, -0.6] * 4 if keyed else 0.0)
+    np.testing.assert_allclose(model.key("home").ctrl, creature.center, atol=1e-6)
+    _, data = _hold_still(creature, 2.0, 0.004)
+    root = creature.root_qposadr
+    assert _tilt_deg(data.qpos[root + 3:root + 7]) < 10.0
+    assert data.qpos[root + 2] > 0.8 * creature.standing_height
 
 
 # --- errors ----------------------------------------------------------------------------------
