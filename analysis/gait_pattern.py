@@ -10,8 +10,9 @@ the same x) get no pattern.
 Patterns, from each leg's touchdown lag after the front-left foot (a fraction of a stride,
 footfall.py) and its duty factor (Hildebrand 1965, 1976, 1989; Alexander 1984, "The gaits
 of bipedal and quadrupedal animals"; for hexapods Wilson 1966, "Insect walking"). A pattern
-is a template of lags; the gait is the template nearest to the measured lags, if every leg
-is within the tolerance of it (circular distance, fraction of a stride):
+is a template of lags; the gait is the template whose lags every leg is within 0.1 of
+(`TOLERANCE`, circular distance, fraction of a stride; any two templates differ by more than
+twice that at some leg, so no gait is near two):
 
     quadruped (tolerance 0.1)     LF   RF   LH    RH    also
       pronk (all in phase)        0    0    0     0
@@ -20,7 +21,7 @@ is within the tolerance of it (circular distance, fraction of a stride):
       pace (ipsilaterals)         0    0.5  0     0.5
       walk, lateral sequence      0    0.5  0.75  0.25  mean duty > 0.5
       walk, diagonal sequence     0    0.5  0.25  0.75  mean duty > 0.5
-    hexapod (tolerance 1/12)      LF   LM   LH    RF   RM   RH
+    hexapod (tolerance 0.1)       LF   LM   LH    RF   RM   RH
       tripod                      0    1/2  0     1/2  0    1/2
       ripple                      0    2/3  1/3   1/2  1/6  5/6
       wave                        0    5/6  2/3   1/2  1/3  1/6
@@ -34,7 +35,7 @@ A walk's lateral lag (the fore foot's touchdown after the hind foot's on the sam
 (and 0.65-0.85 for the diagonal sequence), trot 0.4-0.6 and pace 0.9-0.1. The hexapods'
 templates are metachronal waves (Wilson 1966): on each side the legs step hind to front, each
 a lag d before the one behind it (tripod d = 1/2, ripple 1/3, wave 1/6), and the two sides
-alternate (1/2); 1/12 is half the smallest difference between two templates.
+alternate (1/2).
 
 Asymmetrical quadruped gaits (Hildebrand 1977): when no template fits, a gait whose left and
 right feet land apart by more than `GALLOP_SPLIT` (0.05) and less than 0.5 - 0.1 of a stride
@@ -50,8 +51,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence
 
-from evogen_dist.gait_patterns import (GALLOP_SPLIT, QUADRUPED_TOLERANCE, TEMPLATES, LegPlace,
-                                       front_left, leg_roles)
+from evogen_dist.gait_patterns import (GALLOP_SPLIT, TOLERANCE, TEMPLATES, LegPlace,
+                                       circular_distance, front_left, leg_roles)
 
 
 @dataclass(frozen=True)
@@ -71,12 +72,6 @@ def reference_leg(legs: Sequence[LegPlace]) -> int:
     """The leg lags are measured from: front-left (left, for bipeds), else the first."""
     roles, _ = leg_roles(legs)
     return 0 if roles is None else front_left(roles)
-
-
-def circular_distance(a: float, b: float) -> float:
-    """|a - b| on a cycle of 1, in [0, 0.5]."""
-    d = (a - b) % 1.0
-    return min(d, 1.0 - d)
 
 
 def _signed(x: float) -> float:
@@ -125,7 +120,7 @@ def _gallop(phase: dict[str, float]) -> Pattern | None:
     """A gallop, if the fore and the hind pair both land split (see the module docstring)."""
     fore = _signed(phase["RF"] - phase["LF"])
     hind = _signed(phase["RH"] - phase["LH"])
-    split = [GALLOP_SPLIT < abs(x) < 0.5 - QUADRUPED_TOLERANCE for x in (fore, hind)]
+    split = [GALLOP_SPLIT < abs(x) < 0.5 - TOLERANCE for x in (fore, hind)]
     if not all(split):
         return None
     variant = "transverse" if (fore > 0) == (hind > 0) else "rotary"

@@ -23,11 +23,11 @@ from numpy.typing import NDArray
 
 from evogen_dist.creatures import Leg
 
-# How far (circular distance, fraction of a stride) a leg may be from a template's lag; for
-# hexapods half the smallest difference between two of their templates.
-QUADRUPED_TOLERANCE = 0.1
-HEXAPOD_TOLERANCE = 1 / 12
-BIPED_TOLERANCE = 0.1
+# How far (circular distance, fraction of a stride) each leg may be from a template's lag,
+# about Hildebrand's class width. Any two templates of a body with other lags differ by at
+# least 1/4 at some leg (trot and walk; ripple and wave by 1/3 at LH), more than twice this:
+# no gait is near two templates.
+TOLERANCE = 0.1
 GALLOP_SPLIT = 0.05  # least left-right lag in a pair that counts as split (fraction of a stride)
 WALK_DUTY = 0.5  # a walk's mean duty factor is above this (Hildebrand; Alexander)
 
@@ -38,29 +38,35 @@ class Template:
     name: str
     variant: str
     lags: dict[str, float]
-    tolerance: float
     min_duty: float | None = None  # mean duty factor must exceed this
+    tolerance: float = TOLERANCE
+
+
+def circular_distance(a: float, b: float) -> float:
+    """|a - b| on a cycle of 1, in [0, 0.5]."""
+    d = (a - b) % 1.0
+    return min(d, 1.0 - d)
 
 
 TEMPLATES: dict[int, tuple[Template, ...]] = {
     4: (
-        Template("pronk", "", {"LF": 0, "RF": 0, "LH": 0, "RH": 0}, QUADRUPED_TOLERANCE),
-        Template("bound", "", {"LF": 0, "RF": 0, "LH": 0.5, "RH": 0.5}, QUADRUPED_TOLERANCE),
-        Template("trot", "", {"LF": 0, "RF": 0.5, "LH": 0.5, "RH": 0}, QUADRUPED_TOLERANCE),
-        Template("pace", "", {"LF": 0, "RF": 0.5, "LH": 0, "RH": 0.5}, QUADRUPED_TOLERANCE),
+        Template("pronk", "", {"LF": 0, "RF": 0, "LH": 0, "RH": 0}),
+        Template("bound", "", {"LF": 0, "RF": 0, "LH": 0.5, "RH": 0.5}),
+        Template("trot", "", {"LF": 0, "RF": 0.5, "LH": 0.5, "RH": 0}),
+        Template("pace", "", {"LF": 0, "RF": 0.5, "LH": 0, "RH": 0.5}),
         Template("walk", "lateral sequence", {"LF": 0, "RF": 0.5, "LH": 0.75, "RH": 0.25},
-                 QUADRUPED_TOLERANCE, WALK_DUTY),
+                 WALK_DUTY),
         Template("walk", "diagonal sequence", {"LF": 0, "RF": 0.5, "LH": 0.25, "RH": 0.75},
-                 QUADRUPED_TOLERANCE, WALK_DUTY),
+                 WALK_DUTY),
     ),
     6: tuple(
         Template(name, "", {"LF": 0, "LM": -d % 1, "LH": -2 * d % 1, "RF": 0.5,
-                            "RM": (0.5 - d) % 1, "RH": (0.5 - 2 * d) % 1}, HEXAPOD_TOLERANCE)
+                            "RM": (0.5 - d) % 1, "RH": (0.5 - 2 * d) % 1})
         for name, d in (("tripod", 1 / 2), ("ripple", 1 / 3), ("wave", 1 / 6))),
     2: (
-        Template("walk", "", {"L": 0, "R": 0.5}, BIPED_TOLERANCE, WALK_DUTY),
-        Template("run", "", {"L": 0, "R": 0.5}, BIPED_TOLERANCE),
-        Template("hop", "", {"L": 0, "R": 0}, BIPED_TOLERANCE),
+        Template("walk", "", {"L": 0, "R": 0.5}, WALK_DUTY),
+        Template("run", "", {"L": 0, "R": 0.5}),
+        Template("hop", "", {"L": 0, "R": 0}),
     ),
 }
 

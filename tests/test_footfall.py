@@ -76,6 +76,16 @@ def test_each_named_pattern_is_recognised(name, variant, touchdown, duty):
     assert (pattern.name, pattern.variant) == (name, variant), pattern.reason
 
 
+def test_no_gait_is_within_the_tolerance_of_two_templates():
+    for templates in gait_patterns.TEMPLATES.values():
+        for a in templates:
+            for b in templates:
+                if a.lags != b.lags:  # (a biped's walk and run differ by duty only)
+                    far = max(gait_patterns.circular_distance(a.lags[r], b.lags[r])
+                              for r in a.lags)
+                    assert far > a.tolerance + b.tolerance, (a.name, b.name)
+
+
 # Near-misses: one leg moved past the tolerance, or a duty factor on the wrong side.
 NEAR_MISSES = [
     ("trot, hind-right 0.15 early", {"LF": 0, "RF": 0.5, "LH": 0.5, "RH": 0.85}, 0.5, "trot"),
@@ -87,10 +97,12 @@ NEAR_MISSES = [
      {"LH": 0, "LF": 0.25, "RH": 0.5, "RF": 0.75}, 0.4, "walk"),
     ("gallop, fore pair 0.03 apart", {"LH": 0, "RH": 0.15, "LF": 0.5, "RF": 0.53}, 0.3,
      "gallop"),
-    ("tripod, one leg 0.1 off", {"LF": 0, "RM": 0.1, "LH": 0, "RF": 0.5, "LM": 0.5,
-                                 "RH": 0.5}, 0.5, "tripod"),
-    ("ripple, sides 0.4 apart", {"LH": 0, "LM": 1 / 3, "LF": 2 / 3, "RH": 0.4, "RM": 0.4 + 1 / 3,
-                                 "RF": 0.4 + 2 / 3}, 0.65, "ripple"),
+    ("tripod, one leg 0.12 off", {"LF": 0, "RM": 0.12, "LH": 0, "RF": 0.5, "LM": 0.5,
+                                  "RH": 0.5}, 0.5, "tripod"),
+    ("ripple, one leg 0.12 off", {"LH": 0, "LM": 1 / 3, "LF": 2 / 3, "RH": 0.5, "RM": 5 / 6,
+                                  "RF": 1 / 6 + 0.12}, 0.65, "ripple"),
+    ("ripple, sides 0.38 apart", {"LH": 0, "LM": 1 / 3, "LF": 2 / 3, "RH": 0.38,
+                                  "RM": 0.38 + 1 / 3, "RF": 0.38 + 2 / 3}, 0.65, "ripple"),
     ("wave running front to back", {"LF": 0, "LM": 1 / 6, "LH": 2 / 6, "RF": 0.5, "RM": 4 / 6,
                                     "RH": 5 / 6}, 0.8, "wave"),
     ("biped 0.3 apart", {"L": 0, "R": 0.3}, 0.6, "walk"),
