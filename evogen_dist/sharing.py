@@ -184,7 +184,7 @@ def mirror_flips(axes: NDArray, legs: Sequence[LegLike], reference: LegLike) -> 
 def build_genome_map(body: BodyLike, sharing: SharingConfig,
                      feedback: FeedbackConfig | None = None) -> GenomeMap:
     """The genome layout for a creature, a sharing config and (optionally) a feedback config
-    (checked by config.check)."""
+    (checked by config_check.check)."""
     n_joints = len(body.joint_names)
     names: list[str] = []
     lower: list[float] = []

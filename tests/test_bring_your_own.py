@@ -4,11 +4,9 @@ words (line numbers included) when a file does not parse."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
-import h5py
 import mujoco
 import numpy as np
 import pytest
@@ -27,8 +25,11 @@ QUICK = [*TINY, "optimizer.max_generations=1", "validation.candidates=0"]
 
 
 def legs_of(path: Path) -> list:
-    with h5py.File(path, "r") as file:
-        return json.loads(file.attrs["legs"])
+    """The legs the run file logged, as [name, [joints], side]."""
+    from evogen_dist.runlog import open_run
+
+    with open_run(path) as run:
+        return [[leg.name, list(leg.joints), leg.side] for leg in run.header.body.legs]
 
 
 def test_legs_hanging_from_a_spine_are_found_and_mirrored():

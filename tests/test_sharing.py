@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from evogen_dist import signals
-from evogen_dist.config import ConfigError, SharingConfig, SignalConfig, check, Config
+from evogen_dist.config import Config, ConfigError, SharingConfig, SignalConfig
+from evogen_dist.config_check import check
 from evogen_dist.sharing import KIND_INDEX, build_genome_map
 
 
