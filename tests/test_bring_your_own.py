@@ -22,7 +22,7 @@ QUICK = [*TINY, "optimizer.max_generations=1", "validation.candidates=0"]
 
 def legs_of(path: Path) -> list:
     with h5py.File(path, "r") as file:
-        return json.loads(file.attrs["legs"])
+        return json.loads(file["creature"].attrs["legs"])
 
 
 def test_legs_hanging_from_a_spine_are_found_and_mirrored():

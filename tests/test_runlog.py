@@ -453,6 +453,20 @@ def test_in_process_reader_sees_a_live_run(tmp_path: Path) -> None:
     assert open_run(path).state == "interrupted"  # closed before it finished
 
 
+def test_a_snapshot_taken_just_before_the_writer_finished_reads_as_finished(tmp_path: Path
+                                                                            ) -> None:
+    """The writer writes its last status, then lets go of the lock: a "running" snapshot whose
+    lock is then free is read again, not taken for a dead writer."""
+    path = tmp_path / "run.h5"
+    writer = RunWriter.create(path, make_header())
+    writer.append(make_generation(0))
+    run = open_run(path)
+    assert run.status == "running"
+    writer.set_status("finished", "done")
+    writer.close()
+    assert (run.is_live, run.state, run.status_reason) == (False, "finished", "done")
+
+
 @pytest.mark.integration
 @pytest.mark.skipif(shutil.which("h5ls") is None, reason="h5ls (Debian hdf5-tools) not installed")
 def test_h5ls_needs_the_file_closed_and_python_reads_it_live(tmp_path: Path) -> None:

@@ -132,7 +132,15 @@ class Run:
 
     @property
     def is_live(self) -> bool:
-        """Whether a writer is still at work (liveness.is_live: its lock, or its heartbeat)."""
+        """Whether a writer is still at work (liveness.is_live: its lock, or its heartbeat).
+
+        A writer writes its last status before it lets go of the lock, so a "running" read
+        before the lock was seen free may be stale: then the file is read again, once."""
+        if liveness.is_live(self, self.site):
+            return True
+        if self.status != "running":
+            return False
+        self.refresh()
         return liveness.is_live(self, self.site)
 
     @property
