@@ -189,6 +189,8 @@ def patterns(group: list[dict]) -> str:
 SECTIONS = {  # README section: (marker, heading, how a row's run is started)
     "results": ("results", "Gaits with the defaults",
                 "`mpirun -n 2 evogen-dist creature=C sharing=S seed=K`"),
+    "feedback": ("feedback", "Open and closed loop, seeds no table used before",
+                 "`mpirun -n 2 evogen-dist creature=C sharing=S seed=K feedback.law=L`"),
     "byo": ("byo", "Bring-your-own creatures: MJCF files written by others",
             "`mpirun -n 2 evogen-dist creature=mjcf creature.path=FILE sharing=S seed=K`, "
             "FILE one of the foreign-style files in [tests/data](tests/data) or a model "
@@ -201,7 +203,8 @@ def write_readme(rows: list[dict], extra: list[str], section: str) -> None:
     readme = ROOT / "README.md"
     text = readme.read_text()
     start, end = f"<!-- {marker}:start -->", f"<!-- {marker}:end -->"
-    budget = " ".join(extra) if extra else "the defaults"
+    per_row = {o for r in rows for o in r.get("settings", [])}  # shown in the table instead
+    budget = " ".join(o for o in extra if o not in per_row) or "the defaults"
     robust_note = (f", and `evogen-analyze robust RUN.h5 --seed {ROBUST_SEED}` (the same test "
                    "from 10 random starts and with a 0.5 m/s push to each side)"
                    if any(r.get("robust_total") for r in rows) else "")
@@ -219,14 +222,20 @@ def write_readme(rows: list[dict], extra: list[str], section: str) -> None:
     readme.write_text(text[:text.index(start)] + block + text[text.index(end) + len(end):])
 
 
-def kept_rows(out: Path, grid: list[tuple[str, str, int]], extra: list[str]) -> list[dict]:
-    """--update: the rows of `out` outside `grid`, if they were made with the same overrides."""
+def kept_rows(out: Path, grid: list[tuple[str, str, int]], extra: list[str],
+              settings: list[str]) -> list[dict]:
+    """--update: the rows of `out` that this grid with these --set `settings` does not measure
+    again, if they were made with the same budget (the overrides other than --set)."""
     saved = json.loads(out.read_text())
-    if saved["overrides"] != extra:
-        raise SystemExit(f"{out}: made with overrides {saved['overrides']}, not {extra}; "
+    budget = [o for o in extra if o not in settings]
+    saved_budget = [o for o in saved["overrides"] if not any(
+        o in r.get("settings", []) for r in saved["rows"])]
+    if saved_budget != budget:
+        raise SystemExit(f"{out}: made with overrides {saved_budget}, not {budget}; "
                          "--update keeps rows of the same budget only")
-    labels = {(row_label(c), s, k) for c, s, k in grid}
-    return [r for r in saved["rows"] if (r["creature"], r["sharing"], r["seed"]) not in labels]
+    labels = {(row_label(c), s, k, " ".join(settings)) for c, s, k in grid}
+    return [r for r in saved["rows"]
+            if (r["creature"], r["sharing"], r["seed"], settings_of(r)) not in labels]
 
 
 def main() -> None:
@@ -272,7 +281,7 @@ def main() -> None:
     grid = [(c, s, int(k)) for k in args.seeds.split(",")  # seed-major: a cut-short grid
             for c in args.creatures.split(",")    # still covers every creature
             for s in args.sharing.split(",")]
-    rows = kept_rows(out, grid, extra) if args.update else []
+    rows = kept_rows(out, grid, extra, args.set) if args.update else []
     with tempfile.TemporaryDirectory(prefix="evogen-gaits-") as scratch:
         folder = args.runs_dir or Path(scratch)
         folder.mkdir(parents=True, exist_ok=True)

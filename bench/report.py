@@ -15,7 +15,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "bench" / "results"
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
-ORDER = ("sim_efficiency", "early_stop", "parallel", "vs_evalparallel", "time_to_gait")
+ORDER = ("sim_efficiency", "feedback_cost", "early_stop", "parallel", "vs_evalparallel",
+         "time_to_gait")
 
 
 def _results() -> list[dict]:

@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python}
-for name in sim_efficiency early_stop parallel vs_evalparallel; do
+for name in sim_efficiency feedback_cost early_stop parallel vs_evalparallel; do
     echo "== bench/$name.py" >&2
     "$PYTHON" "bench/$name.py"
 done
