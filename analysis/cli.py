@@ -10,8 +10,9 @@
     evogen-analyze view RUN.h5
     evogen-analyze watch RUN.h5 [--interval 5] [--once]
 
-Exit codes: 0 done (test: passed), 1 test failed (or no display for view, or rendering
-failed), 2 bad input (one line on stderr: `evogen-analyze: error: ...`), 130 Ctrl-C.
+Exit codes: 0 done (test: passed; robust: every replay passed), 1 test failed (or no display
+for view, or rendering failed), 2 bad input (one line on stderr: `evogen-analyze: error:
+...`), 130 Ctrl-C.
 Heavy modules are imported per command: `video` must choose MUJOCO_GL before mujoco loads.
 """
 
