@@ -13,9 +13,9 @@ episodes), three timings of the same genomes, interleaved:
   control sequence, from the same start states: the fastest stepping MuJoCo offers.
 
 The genomes are the first default CMA-ES population's candidates that do not fall, with every
-feedback gain zero (the genome's midpoint), so that all three step every episode to its end
-(checked: the same number of steps). Figure: median over interleaved repetitions of
-t_raw / t_ours, CPU time of this thread.
+feedback gain zero (the genome's midpoint) and the learning episodes' turn commands and pushes
+off, so that all three step every episode to its end (checked: the same number of steps).
+Figure: median over interleaved repetitions of t_raw / t_ours, CPU time of this thread.
 
     python bench/feedback_cost.py [--reps 20] [--creatures quadruped hexapod biped_ball]
 """
@@ -51,7 +51,8 @@ def upright_share(ev, overrides: list[str], share: int) -> np.ndarray:
 def bench_creature(creature: str, reps: int) -> dict:
     base = [f"creature={creature}", "sharing=mirrored"]
     open_ev = benchlib.evaluator(*base, "feedback.law=open_loop")
-    reflex_ev = benchlib.evaluator(*base, "feedback.law=reflex", "feedback.train_turn_deg=0")
+    reflex_ev = benchlib.evaluator(*base, "feedback.law=reflex", "feedback.train_turn_deg=0",
+                                   "feedback.train_push_speed=0")
     share = benchlib.compose_config(*base).optimizer.popsize // 2
     genomes = upright_share(open_ev, base, share)
     extra = reflex_ev.genome_map.size - open_ev.genome_map.size
