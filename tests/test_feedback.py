@@ -171,7 +171,7 @@ def analyze(*args):
 
 
 @pytest.mark.integration
-def test_reflex_runs_are_the_same_on_one_and_three_ranks(reflex_run, tmp_path):
+def test_reflex_runs_are_the_same_on_two_and_three_ranks(reflex_run, tmp_path):
     from evogen_dist.runlog import open_run
 
     other = tmp_path / "n3.h5"
