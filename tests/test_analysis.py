@@ -17,6 +17,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -222,8 +223,12 @@ def test_evogen_analyze_reads_a_schema_1_file(command, tmp_path):
         result = json.loads(proc.stdout)
         gait = open_run(SCHEMA_1_FILE).gait
         assert (result["generation"], result["index"]) == (gait.generation, gait.index)
-        assert result["distance_m"] == open_run(SCHEMA_1_FILE).distance[gait.generation,
-                                                                         gait.index]
+        logged = open_run(SCHEMA_1_FILE)
+        distance = logged.distance[gait.generation, gait.index]
+        if logged.header.versions["mujoco"] == mujoco.__version__:  # the same physics: bitwise
+            assert result["distance_m"] == distance
+        else:  # MuJoCo's releases differ in the last digits (4.0.1 vs 4.1.0: about 1e-12)
+            assert result["distance_m"] == pytest.approx(distance, rel=1e-9)
     if command[0] == "figures":
         assert sorted(p.name for p in tmp_path.iterdir()) == [
             "convergence.pdf", "convergence.png", "trajectories.pdf", "trajectories.png"]
