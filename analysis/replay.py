@@ -80,9 +80,7 @@ def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None
     n_steps = max(1, round(seconds / dt))
     ctrl = reference_ctrl(params, n_steps=n_steps, timestep=dt, signal=cfg.signal,
                           actuator_joint=body.actuator_joint, ctrl_range=body.ctrl_range)
-    sim = build_simulator(cfg, body.model, root_qposadr=body.root_qposadr,
-                          standing_height=body.standing_height, early_stop=early_stop,
-                          work=True)
+    sim = _simulator(cfg, body, early_stop)
     if start is None:
         start = sim.initial_state(run.header.init_qpos, run.header.init_qvel)
     states = np.empty((n_steps + 1, sim.nstate))
@@ -107,15 +105,27 @@ def replay(run: Run, cand: Candidate, *, seconds: float, early_stop: bool | None
     return Replay(episode, states[:done + 1], ctrl, body, dt, period)
 
 
+def _simulator(cfg: Config, body: Body, early_stop: bool | None = None):
+    """The learning episode's Simulator on the logged model, summing the work."""
+    return build_simulator(cfg, body.model, root_qposadr=body.root_qposadr,
+                           standing_height=body.standing_height, early_stop=early_stop,
+                           work=True)
+
+
+def nominal_start(run: Run, cfg: Config, body: Body) -> NDArray[np.float64]:
+    """(nstate,) the logged start state, the one a replay starts from by default."""
+    return _simulator(cfg, body).initial_state(run.header.init_qpos, run.header.init_qvel)
+
+
 def reflex_of(run: Run, cfg: Config, body: Body) -> Reflex:
     """The run's reflex law (feedback.py) from the file: its legs, start pose and ranges."""
     if not np.array_equal(body.actuator_joint, np.arange(len(body.joint_names))):
         raise AnalysisError(f"{run.path}: feedback.law=reflex expects actuator i to drive "
                             "joint i")
-    qposadr = body.model.jnt_qposadr[[body.model.joint(n).id for n in body.joint_names]]
+    described = run.header.body  # schema 2: every reflex run has it
     creature = SimpleNamespace(
-        joint_names=body.joint_names, legs=body.legs, center=run.header.init_qpos[qposadr],
-        joint_range=body.ctrl_range, init_qpos=run.header.init_qpos,
+        joint_names=body.joint_names, legs=body.legs, center=described.center,
+        joint_range=described.joint_range, init_qpos=run.header.init_qpos,
         root_qposadr=body.root_qposadr, standing_height=body.standing_height)
     return Reflex.of(creature, body.model, cfg.feedback)
 

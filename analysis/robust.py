@@ -18,12 +18,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.feedback import push_kicks
+from evogen_dist.creatures import free_joint
+from evogen_dist.feedback import control_tick, push_kicks
 from evogen_dist.judge import Limits, judge
 
 from evogen_dist.analysis.body import body_of
 from evogen_dist.analysis.errors import AnalysisError
-from evogen_dist.analysis.replay import Replay, replay
+from evogen_dist.analysis.replay import Replay, nominal_start, replay
 from evogen_dist.analysis.runs import Candidate, config
 
 
@@ -88,11 +89,9 @@ def robustness(run, cand: Candidate, *, seed: int, starts: int = 10, scale: floa
                             f"got {push_at:g}")
     limits = limits or Limits.of(cfg.validation)
     body = body_of(run, cfg)
-    nominal = replay(run, cand, seconds=body.timestep, cfg=cfg, body=body,
-                     progress=False).states[0]
-    tick = max(1, round(1.0 / (cfg.feedback.rate * body.timestep)))
-    root_dof = int(body.model.jnt_dofadr[np.flatnonzero(
-        body.model.jnt_qposadr == body.root_qposadr)[0]])
+    nominal = nominal_start(run, cfg, body)
+    tick = control_tick(cfg.feedback.rate, body.timestep)
+    root_dof = int(body.model.jnt_dofadr[free_joint(body.model, body.root_body)])
     cases: list[tuple[str, NDArray, dict | None]] = [
         (f"start {k}", state, None) for k, state in enumerate(random_starts(
             body.model, nominal, count=starts, scale=scale, seed=seed))]

@@ -98,6 +98,9 @@ class Evaluator:
         ]
         self.n_steps = max(1, round(cfg.sim.duration / dt))
         self.episodes = self._plan_episodes(dt)
+        # reflex: the learning episodes' pushes, the same for every candidate
+        self.training_kicks = (self._training_pushes(self.episodes) if self.reflex is not None
+                               else None)
         self.max_steps = max(e.n_steps for e in self.episodes)
         self._states = [np.empty((self.max_steps, s.nstate)) for s in self.simulators]
         self._pool = ThreadPoolExecutor(cfg.sim.threads) if cfg.sim.threads > 1 else None
@@ -153,26 +156,30 @@ class Evaluator:
     def signal_values(self, genomes: NDArray, n_steps: int) -> NDArray:
         """(n, T, J) open-loop signal values f_j(k dt) (rad, Eq. 1) of genomes (n, D), for
         n_steps rounded up to whole control ticks: what the reflex law scales and offsets."""
+        return self._signal_of(self.signal_params(genomes), n_steps)
+
+    def _signal_of(self, params: NDArray, n_steps: int) -> NDArray:
+        """signal_values of joint parameters params (n, J, 4)."""
         t = np.arange(padded_steps(n_steps, self.reflex.tick)) * self.model.opt.timestep
         return np.ascontiguousarray(np.swapaxes(
-            signals.joint_major(self.signal_params(genomes), t, self.cfg.signal), -1, -2))
+            signals.joint_major(params, t, self.cfg.signal), -1, -2))
 
     def closed_loop(self, sim: Simulator, genomes: NDArray, plans: list[EpisodePlan], *,
                     states: NDArray | None = None, **options) -> list[list[Episode]]:
         """Episodes [candidate][plan] of genomes (n, D) under the reflex law on `sim`;
-        options: schedules, kicks, progress of feedback.run_closed_loop."""
-        periods = (signals.gait_period(self.signal_params(genomes)) if self.cfg.cost.w_turn
-                   else None)
-        if "kicks" not in options and any(p.push for p in plans):
-            options["kicks"] = self._training_pushes(plans)
+        options: schedules, kicks (the learning episodes' are `training_kicks`), progress of
+        feedback.run_closed_loop."""
+        params = self.signal_params(genomes)
+        periods = signals.gait_period(params) if self.cfg.cost.w_turn else None
         return run_closed_loop(
-            sim, self.reflex, self.signal_values(genomes, max(p.n_steps for p in plans)),
+            sim, self.reflex, self._signal_of(params, max(p.n_steps for p in plans)),
             self.genome_map.to_gains(genomes), np.stack([p.initial_state for p in plans]),
             np.array([p.n_steps for p in plans]), np.array([p.heading for p in plans]),
             periods=periods, states=states, **options)
 
-    def _training_pushes(self, plans: list[EpisodePlan]) -> dict[int, NDArray]:
-        """{step: (E, nv)} the plans' pushes at feedback.train_push_at (feedback.push_kicks)."""
+    def _training_pushes(self, plans: list[EpisodePlan]) -> dict[int, NDArray] | None:
+        """{step: (E, nv)} the plans' pushes at feedback.train_push_at (feedback.push_kicks),
+        or None if none is pushed."""
         kicks: dict[int, NDArray] = {}
         for e, plan in enumerate(plans):
             if plan.push:
@@ -181,7 +188,7 @@ class Evaluator:
                         tick=self.reflex.tick, root_qveladr=self.creature.root_qveladr,
                         direction=math.copysign(1.0, plan.push)).items():
                     kicks.setdefault(step, np.zeros((len(plans), self.model.nv)))[e] += kick
-        return kicks
+        return kicks or None
 
     def evaluate(self, genomes: NDArray) -> Evaluation:
         """(P, D) genomes -> Evaluation of P candidates."""
@@ -244,7 +251,8 @@ class Evaluator:
             start = time.perf_counter()
             group = genomes[lo:lo + TARGETS_BATCH]
             try:
-                episodes = self.closed_loop(self.simulators[slot], group, self.episodes)
+                episodes = self.closed_loop(self.simulators[slot], group, self.episodes,
+                                            kicks=self.training_kicks)
             except Exception as exc:
                 raise CandidateError(first + lo) from exc
             for i, per_plan in enumerate(episodes, start=lo):

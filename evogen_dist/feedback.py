@@ -53,6 +53,11 @@ def attachment_points(model: mujoco.MjModel, qpos: NDArray, *, root_body: int,
     return anchors @ data.xmat[root_body].reshape(3, 3)  # rows R^T (anchor - root)
 
 
+def control_tick(rate: float, timestep: float) -> int:
+    """K, physics steps per control tick at `rate` Hz with physics steps of `timestep` s."""
+    return max(1, round(1.0 / (rate * timestep)))
+
+
 def heading_at(schedule: tuple[tuple[float, float], ...], t: float) -> float:
     """rad, the commanded heading at time t (s) of a schedule ((t_i, psi_i), ...) sorted by
     t_i: the last psi_i with t_i <= t, 0 before the first."""
@@ -116,7 +121,7 @@ class Reflex:
         root_body = int(model.jnt_bodyid[root_joint])
         attach = attachment_points(model, creature.init_qpos, root_body=root_body,
                                    joint_ids=joint_ids, leg_first_joint=first)
-        tick = max(1, round(1.0 / (feedback.rate * model.opt.timestep)))
+        tick = control_tick(feedback.rate, model.opt.timestep)
         return Reflex(attach=attach, side=side, center=creature.center,
                       joint_range=creature.joint_range,
                       standing_height=creature.standing_height,

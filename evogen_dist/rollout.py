@@ -206,30 +206,28 @@ class Simulator:
         if states is None:
             states = np.empty((n_batch, longest, self.nstate))
         applied = np.empty((n_batch, longest, nu))
-        current = np.array(starts, dtype=np.float64)
         steps_of = np.zeros(n_batch, dtype=int)
         diverged = np.zeros(n_batch, dtype=bool)
-        active = np.arange(n_batch)
+        active = np.arange(n_batch)  # the episodes still stepping ...
+        now = np.array(starts, dtype=np.float64)  # ... and their states, (b, nstate)
         out = np.empty((n_batch, tick, self.nstate))
         sensors = np.empty((n_batch, tick, self.model.nsensordata))
         zeros = np.zeros((n_batch, nv))
+        models = self._models * n_batch
         qvel = 1 + self.model.nq  # state column of qvel[0]
         done = 0
         while active.size:
-            if kicks and done in kicks:
-                current[active, qvel:qvel + nv] += kicks[done][active]
             b = active.size
-            ctrl = np.ascontiguousarray(law(done, active, current[active]), dtype=np.float64)
+            if kicks and done in kicks:
+                now[:, qvel:qvel + nv] += kicks[done][active]
+            ctrl = np.ascontiguousarray(law(done, active, now), dtype=np.float64)
             self._engine.rollout(
-                self._models * b, self._datas, np.ascontiguousarray(current[active]), ctrl,
-                skip_checks=True, nstep=tick, initial_warmstart=zeros[:b], state=out[:b],
-                sensordata=sensors[:b])
+                models[:b], self._datas, now, ctrl, skip_checks=True, nstep=tick,
+                initial_warmstart=zeros[:b], state=out[:b], sensordata=sensors[:b])
             take = min(tick, longest - done)
             states[active, done:done + take] = out[:b, :take]
             applied[active, done:done + take] = ctrl[:, :take]
-            current[active] = out[:b, tick - 1]
             done += tick
-            steps_of[active] = np.minimum(done, n_steps[active])
             if progress is not None:
                 progress(take)
             last = out[:b, tick - 1]
@@ -239,7 +237,9 @@ class Simulator:
             stop = bad | (n_steps[active] <= done)
             if self.early_stop:
                 stop |= self._fallen(last)
-            active = active[~stop]
+            ended = active[stop]
+            steps_of[ended] = np.minimum(done, n_steps[ended])
+            active, now = active[~stop], last[~stop]  # a fresh contiguous copy
         return [self._summarise(starts[e], applied[e, :steps_of[e]], states[e, :steps_of[e]],
                                 bool(diverged[e]), None if periods is None else periods[e],
                                 0.0 if heading_cmd is None else float(heading_cmd[e]))

@@ -133,8 +133,9 @@ def test_turn_episodes_are_judged_along_their_command():
     assert [p.heading for p in turning.episodes] == [0.0, math.pi / 2, -math.pi / 2]
     genome = population(turning, n=1, seed=4)
     sim = turning.simulators[0]
-    turn_ep = turning.closed_loop(sim, genome, turning.episodes)[0]
-    plain_ep = straight.closed_loop(sim, genome, straight.episodes)[0]
+    turn_ep = turning.closed_loop(sim, genome, turning.episodes, kicks=turning.training_kicks)[0]
+    plain_ep = straight.closed_loop(sim, genome, straight.episodes,
+                                    kicks=straight.training_kicks)[0]
     np.testing.assert_array_equal(turn_ep[0].distance, plain_ep[0].distance)  # no command
     # the same motion (the law's command differs, so only roughly): along +90 deg the
     # forward distance becomes the leftward drift

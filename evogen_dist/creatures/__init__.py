@@ -31,12 +31,13 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from evogen_dist.config import ConfigError, CreatureConfig
-from evogen_dist.creatures.assembly import creature_geoms, finish, world_aabb
+from evogen_dist.creatures.assembly import creature_geoms, finish, free_joint, world_aabb
 from evogen_dist.creatures.builtin import biped_ball, hexapod, quadruped
 from evogen_dist.creatures.mjcf import load_mjcf
 from evogen_dist.creatures.records import TRACK_CAMERA, Creature, Draft, Leg, mujoco_message
 
 __all__ = ["TRACK_CAMERA", "Creature", "Leg", "build_creature", "creature_geoms",
+           "free_joint",
            "mujoco_message", "world_aabb"]
 
 
