@@ -128,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     _candidate_options(p)
     p.add_argument("--min-speed-bl", type=_non_negative_float, default=None,
                    help="least mean forward speed, body lengths/s (default: the run's "
-                        "validation.min_speed_bl, 1.0)")
+                        "validation.min_speed_bl, 1.0, or 90 %% of its target speed)")
     p.add_argument("--max-drift-ratio", type=_non_negative_float, default=None,
                    help="largest |sideways drift| / forward distance (default: the run's "
                         "validation.max_drift_ratio, 0.25)")
@@ -166,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replay duration in s (default: the run's validation.seconds, 60)")
     p.add_argument("--min-speed-bl", type=_non_negative_float, default=None,
                    help="the speed check's floor, body lengths/s (default: the run's "
-                        "validation.min_speed_bl, 1.0)")
+                        "validation.min_speed_bl, 1.0, or 90 %% of its target speed)")
     p.add_argument("-o", "--out", metavar="FILE", help="figure of the paths (.png or .pdf)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
 
@@ -262,7 +262,7 @@ def _test(args: argparse.Namespace) -> int:
                          f"{args.footfall!r}")
     run = runs.load(args.run)
     cand = runs.candidate(run, args.generation, args.index)
-    limits = Limits.of(runs.config(run).validation, min_speed_bl=args.min_speed_bl,
+    limits = Limits.of(runs.config(run), run.header.body_length, min_speed_bl=args.min_speed_bl,
                        max_drift_ratio=args.max_drift_ratio, max_yaw_deg=args.max_yaw_deg,
                        allow_fall=args.allow_fall, max_cot=args.max_cot)
     result = replay.run_test(run, cand, seconds=args.seconds, limits=limits,
@@ -288,7 +288,8 @@ def _robust(args: argparse.Namespace) -> int:
     run = runs.load(args.run)
     cand = runs.candidate(run, args.generation, args.index)
     kept: list = []
-    limits = Limits.of(runs.config(run).validation, min_speed_bl=args.min_speed_bl)
+    limits = Limits.of(runs.config(run), run.header.body_length,
+                       min_speed_bl=args.min_speed_bl)
     report = robust.robustness(run, cand, seed=args.seed, starts=args.starts,
                                scale=args.scale, push_speed=args.push,
                                push_at=args.push_at, seconds=args.seconds, limits=limits,

@@ -224,10 +224,10 @@ def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
     ((t s, psi rad), ...; feedback.law=reflex) it is a steering test instead: no fall, and
     each heading reached and held (`steering`); drift, heading and speed are reported only."""
     cfg = config(run)
-    limits = limits or Limits.of(cfg.validation)
     rep = replay(run, cand, seconds=seconds or cfg.validation.seconds, early_stop=early_stop,
                  progress=progress, cfg=cfg, schedule=schedule)
     ep, body = rep.episode, rep.body
+    limits = limits or Limits.of(cfg, body.body_length)
     verdict = judge(ep, body_length=body.body_length, mass=body.mass, limits=limits)
     checks, steer = verdict.checks, []
     if schedule:

@@ -78,8 +78,8 @@ def robustness(run, cand: Candidate, *, seed: int, starts: int = 10, scale: floa
     if push_at >= seconds:
         raise AnalysisError(f"--push-at: expected a time before the end ({seconds:g} s), "
                             f"got {push_at:g}")
-    limits = limits or Limits.of(cfg.validation)
     body = body_of(run, cfg)
+    limits = limits or Limits.of(cfg, body.body_length)
     nominal = nominal_start(run, cfg, body)
     tick = control_tick(cfg.feedback.rate, body.timestep)
     root_dof = int(body.model.jnt_dofadr[free_joint(body.model, body.root_body)])

@@ -26,6 +26,8 @@ from collections import Counter
 from datetime import datetime, timezone
 from pathlib import Path
 
+from evogen_dist.judge import ON_TARGET
+
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 RESULTS = ROOT / "bench" / "results" / "gaits.json"
@@ -77,17 +79,15 @@ def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
         if learn.returncode != 0:
             return {**row, **FAILED, "error": f"evogen-dist exited {learn.returncode}: "
                     f"{learn.stderr.strip()[-300:]}"}
-    target = target_of(extra)
-    # a slow target is judged by its own speed (within 10 %), not by the 1 BL/s floor
-    floor = [] if target is None else ["--min-speed-bl", f"{(1 - ON_TARGET) * target:g}"]
+    # a run asked for a speed is judged by it (judge.speed_floor_bl), not by the 1 BL/s floor
     test = subprocess.run([str(BIN / "evogen-analyze"), "test", str(path), "--seconds", "60",
-                           *floor, "--json", "--no-progress"], capture_output=True, text=True)
+                           "--json", "--no-progress"], capture_output=True, text=True)
     if test.returncode not in (0, 1):
         return {**row, **FAILED, "error": f"evogen-analyze test exited {test.returncode}: "
                 f"{test.stderr.strip()[-300:]}"}
     report = json.loads(test.stdout)
     robust = subprocess.run([str(BIN / "evogen-analyze"), "robust", str(path), "--seed",
-                             str(ROBUST_SEED), *floor, "--json"], capture_output=True, text=True)
+                             str(ROBUST_SEED), "--json"], capture_output=True, text=True)
     if robust.returncode not in (0, 1):
         return {**row, **FAILED, "error": f"evogen-analyze robust exited {robust.returncode}: "
                 f"{robust.stderr.strip()[-300:]}"}
@@ -107,7 +107,6 @@ def pattern_of(report: dict) -> str | None:
 
 
 ROBUST_SEED = 101  # `evogen-analyze robust --seed`: starts no run learned on
-ON_TARGET = 0.1  # a gait asked for a speed lands within this fraction of it
 
 
 def target_of(overrides: list[str]) -> float | None:

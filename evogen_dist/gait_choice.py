@@ -9,11 +9,14 @@ lowest-cost candidates of the whole run are replayed, in order of cost, for
 `validation.seconds` from every perturbed start of the learning episodes and from
 `validation.starts` new perturbed starts (seed `validation.seed`), each of those pushed
 sideways at `validation.push_at`, alternately left and right (the nominal start is the one the
-60 s test replays, so it is left out). The first that never falls, drifts at most
-`max_drift_ratio` of its distance sideways and turns at most `max_yaw_deg` from every start
-(judge.py, the 60 s test's own judgement, speed aside) is the gait, validated. If none does,
-the gait is the one that held from the most starts (ties: the lower cost), not validated. A
-pure function of the logged costs and genomes and the config.
+60 s test replays, so it is left out). The first that passes the 60 s test's own judgement
+(judge.py) from every start, its speed floor included, is the gait, validated: it never falls,
+keeps `validation.min_speed_bl` (or 90 % of the speed asked for), drifts at most
+`max_drift_ratio` of its distance sideways and turns at most `max_yaw_deg`. If none does, the
+gait is the one that passed from the most starts; among those, the one that held (the test
+but its speed) from the most, then the lower cost; not validated. The learning episodes' 4 s
+cannot see a gait that starts fast and settles slow, so the floor is checked here. A pure
+function of the logged costs and genomes and the config.
 """
 
 from __future__ import annotations
@@ -82,22 +85,25 @@ def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
                           work=False)
     plans = validation_plans(evaluator)
     kicks = evaluator.pushes(plans)
-    limits = Limits.of(v, min_speed_bl=0.0)  # forward at any speed: the cost order ranks speed
-    most, chosen = -1, candidates[0]  # the most replays held so far, and by whom
+    limits = Limits.of(cfg, creature.body_length)
+    best, chosen = (-1, -1), candidates[0]  # the most (passed, held) so far, and by whom
     for tried, (g, i) in enumerate(candidates, start=1):
-        passed = 0
+        passed = held = 0
         for left, episode in enumerate(
                 _long_episodes(evaluator, sim, genomes[g, i], plans, kicks), start=1):
-            passed += judge(episode, body_length=creature.body_length, mass=creature.mass,
-                            limits=limits).passed
-            if passed + len(plans) - left <= most:  # cannot hold from more than the first did
+            verdict = judge(episode, body_length=creature.body_length, mass=creature.mass,
+                            limits=limits)
+            passed += verdict.passed
+            held += all(ok for check, ok in verdict.checks.items() if check != "speed")
+            to_go = len(plans) - left
+            if (passed + to_go, held + to_go) <= best:  # cannot beat the best so far
                 break
         if passed == len(plans):
             return GaitChoice(g, i, validated=True, tried=tried, passed=passed,
                               replays=len(plans))
-        if passed > most:
-            most, chosen = passed, (g, i)
-    return GaitChoice(*chosen, validated=False, tried=len(candidates), passed=most,
+        if (passed, held) > best:
+            best, chosen = (passed, held), (g, i)
+    return GaitChoice(*chosen, validated=False, tried=len(candidates), passed=best[0],
                       replays=len(plans))
 
 

@@ -4,8 +4,7 @@ about a minute"), for the run's gait choice (gait_choice.py) and `evogen-analyze
 A replay passes when it stays finite, never falls (unless allowed), moves forward at least
 `min_speed_bl` body lengths per second, drifts sideways at most `max_drift_ratio` of its
 forward distance and turns at most `max_yaw_deg` from its start heading. The limits' defaults
-live in config.ValidationConfig; the gait choice sets min_speed_bl to 0 (speed plays no part
-in it beyond the cost order).
+live in config.ValidationConfig; a run asked for a speed is held to its own (speed_floor_bl).
 """
 
 from __future__ import annotations
@@ -13,9 +12,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from evogen_dist.config import ValidationConfig
-from evogen_dist.cost import GRAVITY
+from evogen_dist.config import Config
+from evogen_dist.cost import GRAVITY, target_speed
 from evogen_dist.rollout import Episode
+
+ON_TARGET = 0.1  # a gait asked for a speed goes at least (1 - ON_TARGET) of it
 
 
 @dataclass(frozen=True)
@@ -29,12 +30,23 @@ class Limits:
     max_cot: float | None = None  # cost of transport W / (m g d), -
 
     @staticmethod
-    def of(validation: ValidationConfig, **changes: float | bool | None) -> "Limits":
-        """The run's limits (its validation config), with `changes` applied."""
-        limits = {"min_speed_bl": validation.min_speed_bl,
-                  "max_drift_ratio": validation.max_drift_ratio,
-                  "max_yaw_deg": validation.max_yaw_deg}
+    def of(cfg: Config, body_length: float, **changes: float | bool | None) -> "Limits":
+        """The limits of a run of `cfg` (its validation config, and its speed floor for a
+        creature of body_length m), with `changes` applied."""
+        v = cfg.validation
+        limits = {"min_speed_bl": speed_floor_bl(cfg, body_length),
+                  "max_drift_ratio": v.max_drift_ratio, "max_yaw_deg": v.max_yaw_deg}
         return Limits(**{**limits, **{k: v for k, v in changes.items() if v is not None}})
+
+
+def speed_floor_bl(cfg: Config, body_length: float) -> float:
+    """Body lengths/s the test asks of a run's gait: validation.min_speed_bl or, for a run
+    asked for a speed (cost.target_speed, cost.target_speed_bl), 1 - ON_TARGET of that speed,
+    slow or fast."""
+    target = target_speed(cfg.cost, body_length)
+    if target is None:
+        return cfg.validation.min_speed_bl
+    return (1.0 - ON_TARGET) * target / body_length
 
 
 @dataclass(frozen=True)

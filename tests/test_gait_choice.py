@@ -62,9 +62,10 @@ def push(ev, direction):
 
 
 def replays(ev, genome, v, starts=None):
-    """How many replays hold by the rule, computed apart from gait_choice.py: no fall, forward,
-    drift and yaw in limits, for seconds from every one of starts (default: the perturbed
-    starts, then the new ones pushed left, right, left ...)."""
+    """(passed, held): how many replays pass by the rule, computed apart from gait_choice.py
+    (no fall, forward at validation.min_speed_bl at least, drift and yaw in limits), and how
+    many hold (the same but the speed), for seconds from every one of starts (default: the
+    perturbed starts, then the new ones pushed left, right, left ...)."""
     c = ev.creature
     sim = build_simulator(ev.cfg, ev.model, root_qposadr=c.root_qposadr,
                           standing_height=c.standing_height, early_stop=False, work=False)
@@ -75,41 +76,46 @@ def replays(ev, genome, v, starts=None):
     np.testing.assert_array_equal(ev.targets(genome, len(times)), ctrl)  # beyond 4 s too
     cases = [(start, None) for start in ev.perturbed_starts] + [
         (start, push(ev, 1 if k % 2 == 0 else -1)) for k, start in enumerate(new_starts(ev))]
-    passed = 0
+    passed = held = 0
     for start, kicks in cases if starts is None else [(s, None) for s in starts]:
         ep = sim.run(start, ctrl, kicks=kicks)
-        passed += not (ep.fell or ep.distance <= 0
-                       or abs(ep.drift) / ep.distance > v.max_drift_ratio
-                       or math.degrees(ep.max_yaw) > v.max_yaw_deg)
-    return passed
-
-
-def replays_stable(ev, genome, v, starts=None):
-    return replays(ev, genome, v, starts) == len(
-        starts if starts is not None else ev.perturbed_starts + new_starts(ev))
+        holds = not (ep.fell or ep.distance <= 0
+                     or abs(ep.drift) / ep.distance > v.max_drift_ratio
+                     or math.degrees(ep.max_yaw) > v.max_yaw_deg)
+        held += holds
+        passed += holds and ep.distance / v.seconds / c.body_length >= v.min_speed_bl
+    return passed, held
 
 
 LAX = {"max_drift_ratio": 100.0, "max_yaw_deg": 180.0}  # forward without a fall
 
 
-@pytest.mark.parametrize("push_speed, seed, validated", [
-    (0.5, 4, True),  # one of the 5 holds from all 4 starts
-    (1.0, 4, False),  # none does (pushed harder); the 2nd cheapest holds from the most
+@pytest.mark.parametrize("push_speed, seed, shape, floor, validated", [
+    (0.5, 4, (2, 4), 0.0, True),  # one of the 5 holds from all 4 starts, at any speed
+    (1.0, 4, (2, 4), 0.0, False),  # none does (pushed harder); the 2nd cheapest holds most
+    (0.5, 11, (2, 6), 0.0, False),  # the 6th cheapest holds from 3 starts, the 7th from 1
+    (0.5, 11, (2, 6), 0.3, False),  # ... but only the 7th keeps the floor (from 1): it wins
 ])
-def test_the_gait_is_the_cheapest_candidate_that_replays_stable(push_speed, seed, validated):
-    """6 s replays from the 2 perturbed starts and 2 new ones, pushed at 3 s."""
-    ev = evaluator(*(f"validation.{k}={v}" for k, v in LAX.items()), "validation.candidates=5",
+def test_the_gait_is_the_cheapest_candidate_that_replays_stable(push_speed, seed, shape, floor,
+                                                                validated):
+    """6 s replays from the 2 perturbed starts and 2 new ones, pushed at 3 s; the speed floor
+    validation.min_speed_bl in body lengths/s."""
+    ev = evaluator(*(f"validation.{k}={v}" for k, v in LAX.items()), "validation.candidates=8",
                    "validation.starts=2", "validation.push_at=3",
-                   f"validation.push_speed={push_speed}")
-    genomes, costs, diverged = logged_run(ev, seed)
+                   f"validation.push_speed={push_speed}", f"validation.min_speed_bl={floor}")
+    genomes, costs, diverged = logged_run(ev, seed, shape)
     gait = choose_gait(ev, genomes, costs, diverged)
-    order = ranked(costs, diverged, 5)
-    held = [replays(ev, genomes[g, i], ev.cfg.validation) for g, i in order]
-    assert (max(held) == 4) == validated
-    best = held.index(max(held))
+    order = ranked(costs, diverged, 8)
+    scores = [replays(ev, genomes[g, i], ev.cfg.validation) for g, i in order]
+    assert (max(scores)[0] == 4) == validated
+    best = scores.index(max(scores))  # the most passed, then held; ties: the cheaper
     assert best > 0, "the cheapest holds most: the order would not be tested"
     assert gait == GaitChoice(*order[best], validated=validated,
-                              tried=best + 1 if validated else 5, passed=max(held), replays=4)
+                              tried=best + 1 if validated else len(order),
+                              passed=max(scores)[0], replays=4)
+    if floor:  # the floor decides: without it another candidate would be the gait
+        held = [h for _, h in scores]
+        assert held.index(max(held)) != best
 
 
 def test_the_pushes_act():
@@ -120,7 +126,7 @@ def test_the_pushes_act():
         ev = evaluator(*(f"validation.{k}={v}" for k, v in LAX.items()), "validation.starts=2",
                        "validation.push_at=3", f"validation.push_speed={speed}")
         genomes, costs, diverged = logged_run(ev, 4)
-        held[speed] = [replays(ev, genomes[g, i], ev.cfg.validation)
+        held[speed] = [replays(ev, genomes[g, i], ev.cfg.validation)[1]
                        for g, i in ranked(costs, diverged, 5)]
     assert held[1.0] != held[0.0]
 
@@ -141,8 +147,8 @@ def test_without_perturbed_starts_the_nominal_start_is_replayed():
     gait = choose_gait(ev, genomes, costs, diverged)
     nominal = [ev.episodes[0].initial_state]  # what the rule replays instead
     order = ranked(costs, diverged, 3)
-    passing = [k for k, (g, i) in enumerate(order)
-               if replays_stable(ev, genomes[g, i], ev.cfg.validation, nominal)]
-    expected = (GaitChoice(*order[passing[0]], True, passing[0] + 1, 1, 1) if passing
-                else GaitChoice(*order[0], False, 3, 0, 1))
-    assert gait == expected
+    scores = [replays(ev, genomes[g, i], ev.cfg.validation, nominal) for g, i in order]
+    best = scores.index(max(scores))
+    validated = scores[best][0] == 1
+    assert gait == GaitChoice(*order[best], validated, best + 1 if validated else 3,
+                              scores[best][0], 1)

@@ -20,16 +20,29 @@ def episode(**changes):
 
 
 def verdict(limits=None, **changes):
-    limits = limits or Limits.of(compose_config().validation)
+    limits = limits or Limits.of(compose_config(), BODY_LENGTH)
     return judge(episode(**changes), body_length=BODY_LENGTH, mass=MASS, limits=limits)
 
 
 def test_the_limits_come_from_the_validation_config():
-    assert Limits.of(compose_config().validation) == Limits(
+    assert Limits.of(compose_config(), BODY_LENGTH) == Limits(
         min_speed_bl=1.0, max_drift_ratio=0.25, max_yaw_deg=45.0)
-    lax = Limits.of(compose_config("validation.max_yaw_deg=90").validation, min_speed_bl=0.5,
-                    max_drift_ratio=None)
+    lax = Limits.of(compose_config("validation.max_yaw_deg=90"), BODY_LENGTH,
+                    min_speed_bl=0.5, max_drift_ratio=None)
     assert (lax.min_speed_bl, lax.max_drift_ratio, lax.max_yaw_deg) == (0.5, 0.25, 90.0)
+
+
+@pytest.mark.parametrize("target, floor_bl", [
+    ("cost.target_speed_bl=0.5", 0.45),  # slow: below the 1 BL/s floor, judged by itself
+    ("cost.target_speed_bl=2", 1.8),  # fast: above it
+    ("cost.target_speed=0.25", 0.45),  # m/s, of a 0.5 m body: 0.5 BL/s
+])
+def test_a_run_asked_for_a_speed_is_held_to_it(target, floor_bl):
+    limits = Limits.of(compose_config(target), BODY_LENGTH)
+    assert limits.min_speed_bl == pytest.approx(floor_bl)
+    slow = 0.95 * floor_bl * BODY_LENGTH * 60.0  # m in 60 s, 5 % under the floor
+    assert not verdict(limits, distance=slow, drift=0.0).checks["speed"]
+    assert verdict(limits, distance=slow / 0.9, drift=0.0).checks["speed"]
 
 
 def test_the_numbers_it_reads():
@@ -63,14 +76,14 @@ def test_at_the_limits_it_passes():
     assert verdict(distance=30.0).checks["speed"]  # 1 body length/s exactly
 
 
-def test_the_gait_choice_ignores_speed_but_not_going_backwards():
-    any_speed = Limits.of(compose_config().validation, min_speed_bl=0.0)
+def test_without_a_floor_any_speed_but_not_going_backwards():
+    any_speed = Limits.of(compose_config(), BODY_LENGTH, min_speed_bl=0.0)
     assert verdict(any_speed, distance=0.5, drift=0.1).passed
     assert not verdict(any_speed, distance=-0.5, drift=0.0).passed
 
 
 def test_falls_allowed_and_cost_of_transport():
-    base = Limits.of(compose_config().validation)
+    base = Limits.of(compose_config(), BODY_LENGTH)
     assert verdict(Limits(**{**vars(base), "allow_fall": True}), fell=True).passed
     strict = Limits(**{**vars(base), "max_cot": 0.1})
     assert verdict(strict).checks["cost of transport"] is False
