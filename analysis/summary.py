@@ -122,9 +122,9 @@ def format_summary(s: dict) -> str:
         ]
     gait = s["gait"]
     if gait is not None:
-        how = (f"the cheapest that stays up and straight for {gait['validation_s']:g} s "
+        how = (f"the cheapest that passed the test for {gait['validation_s']:g} s "
                f"({gait['tried']} tried in order of cost)" if gait["validated"] else
-               f"not validated: none of {gait['tried']} tried stays up and straight for "
+               f"not validated: none of {gait['tried']} tried passed the test for "
                f"{gait['validation_s']:g} s from every start" if gait["tried"] else
                "the best (not validated)")
         lines.append(f"gait      generation {gait['generation']}, index {gait['index']}, cost "

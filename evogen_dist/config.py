@@ -268,7 +268,8 @@ class ValidationConfig:
     push_at: float = 10.0  # s; a push at or after `seconds` is not given
     max_drift_ratio: float = 0.25  # |sideways drift| / forward distance
     max_yaw_deg: float = 45.0  # largest |heading change|, degrees
-    min_speed_bl: float = 1.0  # body lengths/s the test asks for (the gait choice does not)
+    # body lengths/s the test and the gait choice ask for (a run asked for a speed: 90 % of it)
+    min_speed_bl: float = 1.0
 
 
 @dataclass

@@ -240,14 +240,14 @@ class Master:
                  best.cost, terms, best.generation, best.index)
         v = self.cfg.validation
         if gait.validated:
-            log.info("gait: generation %d, candidate %d: the cheapest that stays up and "
-                     "straight for %g s (%d tried in order of cost)", gait.generation,
+            log.info("gait: generation %d, candidate %d: the cheapest that stays up, straight "
+                     "and at speed for %g s (%d tried in order of cost)", gait.generation,
                      gait.index, v.seconds, gait.tried)
         elif v.candidates:
             log.info("gait: generation %d, candidate %d: none of the %d best candidates "
-                     "stayed up and straight for %g s from every start; this one did from "
-                     "the most, %d of %d", gait.generation, gait.index, gait.tried, v.seconds,
-                     gait.passed, gait.replays)
+                     "stayed up, straight and at speed for %g s from every start; this one "
+                     "did from the most, %d of %d", gait.generation, gait.index, gait.tried,
+                     v.seconds, gait.passed, gait.replays)
         log.info("run file: %s", writer.path)
         log.info("analyse:  evogen-analyze summary %s", writer.path)
 

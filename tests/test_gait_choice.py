@@ -1,4 +1,4 @@
-"""Choosing the run's gait: the lowest-cost candidate that replays up and straight from every
+"""Choosing the run's gait: the lowest-cost candidate that passes the 60 s test from every
 perturbed start (real MuJoCo replays)."""
 
 import math
