@@ -251,9 +251,9 @@ class OptimizerConfig:
 class ValidationConfig:
     """The paper's 60 s test and the run's gait (evogen_dist/judge.py, gait_choice.py): the gait
     is the lowest-cost of the `candidates` best that, over `seconds` from every perturbed
-    start of the learning episodes and from `starts` new pushed ones, never falls and keeps
-    its heading; `evogen-analyze test`
-    judges a replay by the same limits and, beside them, by its speed."""
+    start of the learning episodes and from `starts` new pushed ones, passes the test: never
+    falls, keeps its speed floor and its heading; `evogen-analyze test` judges a replay by
+    the same limits."""
 
     candidates: int = 16  # how many of the lowest-cost candidates are tried; 0: the best is it
     seconds: float = 60.0  # s per validation episode and, by default, per test
