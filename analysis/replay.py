@@ -216,18 +216,19 @@ def steering(rep: Replay, schedule: tuple[tuple[float, float], ...]) -> list[dic
 
 
 def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
-             limits: Limits | None = None, early_stop: bool | None = None,
+             limits: dict | None = None, early_stop: bool | None = None,
              progress: bool = True, schedule: tuple[tuple[float, float], ...] = ()
              ) -> GaitReport:
     """Replay `cand` for `seconds` (default: the run's validation.seconds) and judge it
-    (judge.py) by `limits` (default: the run's validation limits). With a heading schedule
-    ((t s, psi rad), ...; feedback.law=reflex) it is a steering test instead: no fall, and
-    each heading reached and held (`steering`); drift, heading and speed are reported only."""
+    (judge.py) by the run's limits with the changes `limits` (Limits fields; None:
+    unchanged). With a heading schedule ((t s, psi rad), ...; feedback.law=reflex) it is a
+    steering test instead: no fall, and each heading reached and held (`steering`); drift,
+    heading and speed are reported only."""
     cfg = config(run)
     rep = replay(run, cand, seconds=seconds or cfg.validation.seconds, early_stop=early_stop,
                  progress=progress, cfg=cfg, schedule=schedule)
     ep, body = rep.episode, rep.body
-    limits = limits or Limits.of(cfg, body.body_length)
+    limits = Limits.of(cfg, body.body_length, **(limits or {}))
     verdict = judge(ep, body_length=body.body_length, mass=body.mass, limits=limits)
     checks, steer = verdict.checks, []
     if schedule:

@@ -63,10 +63,11 @@ class RobustReport:
 
 def robustness(run, cand: Candidate, *, seed: int, starts: int = 10, scale: float = 0.3,
                push_speed: float = 0.5, push_at: float = 10.0,
-               seconds: float | None = None, limits: Limits | None = None,
+               seconds: float | None = None, limits: dict | None = None,
                keep: list[Replay] | None = None) -> RobustReport:
-    """The robustness test of `cand` (see the module docstring); `keep` collects the
-    replays (for the figure)."""
+    """The robustness test of `cand` (see the module docstring), judged by the run's limits
+    with the changes `limits` (Limits fields; None: unchanged); `keep` collects the replays
+    (for the figure)."""
     cfg = config(run)
     if cfg.validation.candidates and cfg.validation.starts and seed == cfg.validation.seed:
         raise AnalysisError(f"--seed: {seed} is the run's validation.seed, whose starts chose "
@@ -79,7 +80,7 @@ def robustness(run, cand: Candidate, *, seed: int, starts: int = 10, scale: floa
         raise AnalysisError(f"--push-at: expected a time before the end ({seconds:g} s), "
                             f"got {push_at:g}")
     body = body_of(run, cfg)
-    limits = limits or Limits.of(cfg, body.body_length)
+    limits = Limits.of(cfg, body.body_length, **(limits or {}))
     nominal = nominal_start(run, cfg, body)
     tick = control_tick(cfg.feedback.rate, body.timestep)
     root_dof = int(body.model.jnt_dofadr[free_joint(body.model, body.root_body)])
