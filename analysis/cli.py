@@ -252,9 +252,18 @@ def _compare(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _limits(run, **changes: float | bool | None):
+    """The run's judge.Limits (its validation.*, its speed floor) with the options' changes."""
+    from evogen_dist.analysis import runs
+    from evogen_dist.analysis.body import body_of
+    from evogen_dist.judge import Limits
+
+    cfg = runs.config(run)
+    return Limits.of(cfg, body_of(run, cfg).body_length, **changes)
+
+
 def _test(args: argparse.Namespace) -> int:
     from evogen_dist.analysis import replay, runs
-    from evogen_dist.judge import Limits
 
     diagram = Path(args.footfall) if args.footfall else None
     if diagram is not None and diagram.suffix.lower() not in (".png", ".pdf", ".svg"):
@@ -262,9 +271,9 @@ def _test(args: argparse.Namespace) -> int:
                          f"{args.footfall!r}")
     run = runs.load(args.run)
     cand = runs.candidate(run, args.generation, args.index)
-    limits = Limits.of(runs.config(run), run.header.body_length, min_speed_bl=args.min_speed_bl,
-                       max_drift_ratio=args.max_drift_ratio, max_yaw_deg=args.max_yaw_deg,
-                       allow_fall=args.allow_fall, max_cot=args.max_cot)
+    limits = _limits(run, min_speed_bl=args.min_speed_bl,
+                     max_drift_ratio=args.max_drift_ratio, max_yaw_deg=args.max_yaw_deg,
+                     allow_fall=args.allow_fall, max_cot=args.max_cot)
     result = replay.run_test(run, cand, seconds=args.seconds, limits=limits,
                              early_stop=args.early_stop, progress=not args.no_progress,
                              schedule=args.heading)
@@ -281,15 +290,13 @@ def _test(args: argparse.Namespace) -> int:
 
 def _robust(args: argparse.Namespace) -> int:
     from evogen_dist.analysis import robust, runs
-    from evogen_dist.judge import Limits
 
     if args.out and Path(args.out).suffix.lower() not in (".png", ".pdf"):
         raise UsageError(f"-o: expected a .png or .pdf file, got {args.out!r}")
     run = runs.load(args.run)
     cand = runs.candidate(run, args.generation, args.index)
     kept: list = []
-    limits = Limits.of(runs.config(run), run.header.body_length,
-                       min_speed_bl=args.min_speed_bl)
+    limits = _limits(run, min_speed_bl=args.min_speed_bl)
     report = robust.robustness(run, cand, seed=args.seed, starts=args.starts,
                                scale=args.scale, push_speed=args.push,
                                push_at=args.push_at, seconds=args.seconds, limits=limits,
