@@ -5,6 +5,7 @@
     evogen-analyze compare SWEEP_DIR | RUN.h5 ... [-o DIR] [--by KEY,...]
     evogen-analyze test RUN.h5 [--seconds 60] [--generation G --index I] [thresholds] [--json]
                              [--heading DEG@T,...] [--footfall DIAGRAM.png]
+    evogen-analyze atlas RUN.h5|DIR ... -o atlas.png [--seconds 60] [--json]
     evogen-analyze robust RUN.h5 --seed S [--starts 10] [--push 0.5] [-o paths.png] [--json]
     evogen-analyze video RUN.h5 [-o gait.mp4] [--gif] [--filmstrip strip.png] [--seconds S]
     evogen-analyze view RUN.h5
@@ -150,6 +151,18 @@ def build_parser() -> argparse.ArgumentParser:
                         ".svg")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    p = sub.add_parser("atlas", help="one creature's gaits: cost of transport against speed, "
+                                     "a curve per style, and each style's footfall")
+    p.add_argument("runs", nargs="+", metavar="RUN.h5|DIR",
+                   help="run files, or folders searched for *.h5, all of one creature")
+    p.add_argument("-o", "--out", required=True, metavar="FILE",
+                   help="the figure, .png, .pdf or .svg; the footfall diagrams go beside it "
+                        "as FILE_footfall with the same suffix")
+    p.add_argument("--seconds", "-s", type=_positive_float, default=None,
+                   help="test duration in s (default: each run's validation.seconds, 60)")
+    p.add_argument("--json", action="store_true", help="print the points as JSON")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     p = sub.add_parser("robust", help="the 60 s test from K random starts and with pushes")
     p.add_argument("run", metavar="RUN.h5")
     _candidate_options(p)
@@ -288,6 +301,21 @@ def _test(args: argparse.Namespace) -> int:
     return EXIT_OK if result.passed else EXIT_FAIL
 
 
+def _atlas(args: argparse.Namespace) -> int:
+    from evogen_dist.analysis import atlas, runs
+
+    out = Path(args.out)
+    atlas.check_out(out)
+    explicit, found = runs.find_run_files(args.runs)
+    result = atlas.measure([*explicit, *found], seconds=args.seconds,
+                           progress=not args.no_progress)
+    print(json.dumps([p.as_dict() for p in result.points], indent=2) if args.json
+          else atlas.format_atlas(result.points))
+    for path in atlas.write(result, out):
+        print(path, file=sys.stderr)
+    return EXIT_OK
+
+
 def _robust(args: argparse.Namespace) -> int:
     from evogen_dist.analysis import robust, runs
 
@@ -359,7 +387,7 @@ def _watch(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"summary": _summary, "figures": _figures, "compare": _compare, "test": _test,
-            "robust": _robust,
+            "atlas": _atlas, "robust": _robust,
             "video": _video, "view": _view, "watch": _watch}
 
 

@@ -28,8 +28,8 @@ def _runs(column: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b - a)) for a, b in zip(edges[::2], edges[1::2])]
 
 
-def diagram(report: FootfallReport, title: str) -> plt.Figure:
-    """The footfall diagram of `report` with `title` above it."""
+def draw(ax, report: FootfallReport, title: str, fontsize: float = 10) -> None:
+    """The footfall diagram of `report` on the axes `ax`, `title` above it."""
     f = report.footfall
     order = sorted(range(len(f.legs)), key=lambda i: (
         _ROLE_ORDER.index(report.role_of(i)) if report.role_of(i) else len(_ROLE_ORDER), i))
@@ -37,7 +37,6 @@ def diagram(report: FootfallReport, title: str) -> plt.Figure:
     first = round(f.start_s / f.dt)
     last = len(f.stance) if stride is None else min(
         len(f.stance), first + round(STRIDES_SHOWN * stride / f.dt))
-    fig, ax = plt.subplots(figsize=(7.5, 0.55 * len(order) + 1.6))
     labels = []
     for row, leg in enumerate(order):
         runs = _runs(f.stance[first:last, leg])
@@ -55,7 +54,13 @@ def diagram(report: FootfallReport, title: str) -> plt.Figure:
     ax.grid(axis="y", visible=False)
     shown = "" if stride is None else f", {STRIDES_SHOWN} strides of {stride:.3f} s"
     ax.set_title(plotting.wrap(f"{title}\nfootfall: {report.pattern.label}{shown}; bars: "
-                               "foot on the floor", fig, 10), fontsize=10)
+                               "foot on the floor", ax.figure, fontsize), fontsize=fontsize)
+
+
+def diagram(report: FootfallReport, title: str) -> plt.Figure:
+    """The footfall diagram of `report` with `title` above it."""
+    fig, ax = plt.subplots(figsize=(7.5, 0.55 * len(report.footfall.legs) + 1.6))
+    draw(ax, report, title)
     return fig
 
 
