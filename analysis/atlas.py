@@ -47,6 +47,7 @@ class AtlasPoint:
     speed_bl_s: float
     cost_of_transport: float | None  # W / (m g d); None when it made no forward progress
     pattern: str | None  # the classified footfall ("walk (lateral sequence)"); None: diverged
+    pattern_reason: str | None  # why: the classifier's reason ("nearest: bound, off by ...")
     agreed: bool | None  # classified as the style asked for; None for style none
     passed: bool  # the test (evogen-analyze test's checks, the run's limits)
 
@@ -94,6 +95,7 @@ def point(run, report: GaitReport) -> AtlasPoint:
         speed_m_s=report.speed_m_s, speed_bl_s=report.speed_bl_s,
         cost_of_transport=report.cost_of_transport,
         pattern=None if pattern is None else pattern.label,
+        pattern_reason=None if pattern is None else pattern.reason,
         agreed=agrees(cfg.style.name, pattern), passed=report.passed)
 
 

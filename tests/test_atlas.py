@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -27,6 +28,7 @@ RUNS = {  # file stem: overrides
              "cost.distance=steady", "cost.target_speed_bl=1.0", "seed=1"],
     "hexapod": ["creature=hexapod", "optimizer.max_generations=1"],
 }
+ROOT = Path(__file__).resolve().parents[1]
 SECONDS = "1.5"  # the test's length: enough for a few strides of the footfall
 
 
@@ -66,6 +68,7 @@ def test_the_atlas_is_the_test_of_each_run_grouped_by_style(run_dir, tmp_path):
             "target_speed_bl_s": pytest.approx(target),
             "speed_m_s": report["speed_m_s"], "speed_bl_s": report["speed_bl_s"],
             "cost_of_transport": report["cost_of_transport"], "pattern": label,
+            "pattern_reason": footfall["reason"],
             "agreed": footfall["pattern"] == style, "passed": report["passed"]}
         assert test.returncode == (0 if report["passed"] else 1)
     image = assert_real_image(out)
@@ -74,6 +77,31 @@ def test_the_atlas_is_the_test_of_each_run_grouped_by_style(run_dir, tmp_path):
     assert diagrams.shape[1] > 1.5 * diagrams.shape[0]  # two styles side by side
     assert sorted(p.name for p in tmp_path.iterdir()) == ["atlas.png", "atlas_footfall.png"]
 
+
+
+@pytest.mark.integration
+def test_the_styles_table_is_the_atlas_of_the_finished_runs(run_dir, tmp_path):
+    out, figure = tmp_path / "styles.json", tmp_path / "img" / "atlas.png"
+    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "styles.py"),
+                           str(run_dir / "pace.h5"), str(run_dir / "trot.h5"), "--seconds",
+                           SECONDS, "--no-readme", "--out", str(out), "--figure", str(figure)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    saved = json.loads(out.read_text())
+    assert [Path(p["file"]).name for p in saved["points"]] == ["pace.h5", "trot.h5"]
+    assert saved["left_out"] == [] and saved["ranks"] == 1
+    assert "style=… " in saved["how"] and "cost.target_speed_bl=…" in saved["how"]
+    assert "cost.distance=steady" in saved["how"] and "run.path" not in saved["how"]
+    rows = [line for line in proc.stdout.splitlines() if line.startswith("| trot")
+            or line.startswith("| pace")]
+    assert [row.split(" | ")[0] for row in rows] == ["| trot", "| pace"]  # walk trot pace ...
+    for row, p in zip(rows, saved["points"][::-1]):
+        cells = row.strip("| ").split(" | ")
+        assert cells[1:4] == [f"{p['target_speed_bl_s']:.1f}", f"{p['speed_bl_s']:.2f}",
+                              f"{p['speed_m_s']:.2f}"]
+        assert cells[-1] == ("pass" if p["passed"] else "**fail**")
+    assert_real_image(figure)
+    assert_real_image(figure.with_name("atlas_footfall.png"))
 
 
 @pytest.mark.integration
@@ -109,7 +137,8 @@ def test_a_style_agrees_with_its_pattern_by_name_and_a_gallop_by_its_variant():
 def _point(speed: float, pattern: str | None) -> AtlasPoint:
     return AtlasPoint(file=f"{speed}.h5", style="trot", target_speed_m_s=None,
                       target_speed_bl_s=None, speed_m_s=speed, speed_bl_s=speed,
-                      cost_of_transport=1.0, pattern=pattern, agreed=False, passed=False)
+                      cost_of_transport=1.0, pattern=pattern, pattern_reason=None,
+                      agreed=False, passed=False)
 
 
 def test_the_footfall_shown_is_the_run_nearest_the_median_speed():

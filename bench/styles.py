@@ -1,0 +1,164 @@
+"""Styles on request: README's styles table and gait atlas from real runs (issue 19).
+
+    python bench/styles.py /work/runs/atlas      # its *.h5 files; the finished ones count
+    python bench/styles.py --table-only                      # README from bench/results/
+
+Runs `evogen-analyze atlas RUNS -o docs/img/atlas/quadruped.png --seconds 60 --json` on the
+finished run files among RUNS (a live or interrupted one is left out, and named), keeps the
+points in bench/results/styles.json, and writes README's section between
+<!-- styles:start --> and <!-- styles:end -->: per style and target speed, the speed the
+gait kept over the 60 s test, how far off its target, the cost of transport, the footfall
+pattern the classifier found, and the test's verdict; then the atlas and its footfall
+diagrams. The runs' own command lines (from the files) say how they were learned.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+from evogen_dist.analysis.runs import find_run_files
+from evogen_dist.runlog import open_run
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+RESULTS = ROOT / "bench" / "results" / "styles.json"
+FIGURE = Path("docs/img/atlas/quadruped.png")  # relative to ROOT, as README links it
+MARKERS = ("<!-- styles:start -->", "<!-- styles:end -->")
+ORDER = ("walk", "trot", "pace", "bound", "pronk")  # the table's; other styles after these
+
+
+def finished(paths: list[Path]) -> tuple[list[Path], list[Path]]:
+    """The finished run files among `paths`, and the others."""
+    done = [p for p in paths if open_run(p).state == "finished"]
+    return done, [p for p in paths if p not in done]
+
+
+def how_learned(paths: list[Path]) -> str:
+    """The runs' command lines (each file's header) as one: the words they share, and KEY=…
+    for the overrides that differ between them; run.path (the file) left out."""
+    commands = [[w for w in open_run(p).header.command.split() if not w.startswith("run.path=")]
+                for p in paths]
+    shared = [word for word in commands[0] if all(word in c for c in commands[1:])]
+    varying = dict.fromkeys(word.split("=", 1)[0] + "=…" for c in commands for word in c
+                            if word not in shared and "=" in word)
+    return " ".join([*shared, *varying])
+
+
+def table(points: list[dict]) -> str:
+    """Markdown: one row per run, styles in ORDER (then by name), targets ascending."""
+    rows = sorted(points, key=lambda p: (ORDER.index(p["style"]) if p["style"] in ORDER
+                                         else len(ORDER), p["style"],
+                                         p["target_speed_bl_s"] or 0.0))
+    lines = ["| style | target (BL/s) | speed (BL/s) | speed (m/s) | off target "
+             "| cost of transport | footfall pattern | as asked | 60 s test |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for p in rows:
+        target = p["target_speed_bl_s"]
+        off = "-" if target is None else f"{round(100 * (p['speed_bl_s'] / target - 1)):+d} %"
+        cot = "-" if p["cost_of_transport"] is None else f"{p['cost_of_transport']:.2f}"
+        asked = {True: "yes", False: "**no**", None: "-"}[p["agreed"]]
+        lines.append(f"| {p['style']} | {'-' if target is None else f'{target:.1f}'} | "
+                     f"{p['speed_bl_s']:.2f} | {p['speed_m_s']:.2f} | {off} | {cot} | "
+                     f"{pattern(p)} | {asked} | "
+                     f"{'pass' if p['passed'] else '**fail**'} |")
+    return "\n".join(lines)
+
+
+def pattern(point: dict) -> str:
+    """The classified footfall, and for an unclassified one the classifier's reason."""
+    if point["pattern"] is None:
+        return "diverged"
+    if point["pattern"] == "unclassified":
+        return f"unclassified ({point['pattern_reason']})"
+    return point["pattern"]
+
+
+def block(saved: dict) -> str:
+    """README's section: how the runs were made, the table, the two figures."""
+    points, figure = saved["points"], Path(saved["figure"])
+    diagrams = figure.with_name(f"{figure.stem}_footfall{figure.suffix}")
+    passed = sum(p["passed"] for p in points)
+    agreed = sum(bool(p["agreed"]) for p in points)
+    left_out = (f" Not finished when this was made, left out: "
+                f"{', '.join(f'`{Path(p).name}`' for p in saved['left_out'])}."
+                if saved["left_out"] else "")
+    return "\n".join([
+        MARKERS[0], "## Styles on request: a gait atlas", "",
+        f"Each row: `mpirun -n {saved['ranks']} {saved['how']}` (the runs' own command "
+        f"lines; {len(points)} runs), then the 60 s test of the run's gait as `evogen-analyze "
+        "test RUN.h5` does it (pass: no fall, at least 90 % of the target speed, sideways "
+        "drift <= 0.25 of the distance, yaw within 45°) and the footfall pattern of that "
+        "replay ([docs/analysis.md](docs/analysis.md#atlas-cost-of-transport-against-speed-"
+        f"one-curve-per-style)). {passed}/{len(points)} pass the test; {agreed}/{len(points)} "
+        f"are classified as the style asked for.{left_out} Made by `{saved['made_by']}` on "
+        f"{saved['date']}.", "", table(points), "",
+        "Cost of transport against speed, one curve per style (after Hoyt and Taylor 1981, "
+        "whose horses have an energy-optimal speed in each gait); filled: classified as "
+        "asked, cross: failed the test, grey tick: the target speed:", "",
+        f"![gait atlas]({figure.as_posix()})", "",
+        "The footfall of each style, the run nearest the middle of its speeds:", "",
+        f"![footfall diagrams]({diagrams.as_posix()})", MARKERS[1]])
+
+
+def write_readme(saved: dict) -> None:
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    if MARKERS[0] not in text:
+        raise SystemExit(f"README.md: no {MARKERS[0]} ... {MARKERS[1]} section to write into")
+    start, end = text.index(MARKERS[0]), text.index(MARKERS[1]) + len(MARKERS[1])
+    readme.write_text(text[:start] + block(saved) + text[end:])
+
+
+def measure(paths: list[str], seconds: str, figure: Path) -> dict:
+    """The atlas of the finished runs among `paths` (files, or folders of *.h5), and how it
+    was made."""
+    explicit, found = find_run_files(paths)
+    done, left_out = finished([*explicit, *found])
+    if not done:
+        raise SystemExit("no finished run among the files given")
+    atlas = subprocess.run([str(BIN / "evogen-analyze"), "atlas", *map(str, done), "-o",
+                            str(ROOT / figure), "--seconds", seconds, "--json"],
+                           capture_output=True, text=True)
+    if atlas.returncode != 0:
+        raise SystemExit(f"evogen-analyze atlas exited {atlas.returncode}: "
+                         f"{atlas.stderr.strip()[-300:]}")
+    return {"points": json.loads(atlas.stdout), "figure": figure.as_posix(),
+            "left_out": [str(p) for p in left_out], "how": how_learned(done),
+            "ranks": open_run(done[0]).header.n_ranks,
+            "made_by": " ".join(["python bench/styles.py", *sys.argv[1:]]),
+            "date": datetime.now(timezone.utc).strftime("%Y-%m-%d")}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="*", metavar="RUN.h5|DIR")
+    parser.add_argument("--seconds", default="60", help="the test's length, s (60)")
+    parser.add_argument("--out", type=Path, default=RESULTS,
+                        help=f"the points JSON (default {RESULTS.relative_to(ROOT)})")
+    parser.add_argument("--figure", type=Path, default=FIGURE,
+                        help=f"the atlas, relative to the checkout (default {FIGURE}); its "
+                             "footfall diagrams beside it")
+    parser.add_argument("--table-only", action="store_true",
+                        help="README's section from --out")
+    parser.add_argument("--no-readme", action="store_true")
+    args = parser.parse_args()
+    if args.table_only:
+        saved = json.loads(args.out.read_text())
+    elif not args.runs:
+        parser.error("expected run files (or --table-only)")
+    else:
+        saved = measure(args.runs, args.seconds, args.figure)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(saved, indent=1))
+    if not args.no_readme:
+        write_readme(saved)
+    print(block(saved))
+
+
+if __name__ == "__main__":
+    main()
