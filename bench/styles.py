@@ -21,7 +21,7 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
-from evogen_dist.analysis.runs import find_run_files
+from evogen_dist.analysis.runs import config, find_run_files
 from evogen_dist.runlog import open_run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,11 +49,14 @@ def how_learned(paths: list[Path]) -> str:
     return " ".join([*shared, *varying])
 
 
+def order(style: str) -> tuple[int, str]:
+    """A style's place: in ORDER, then the others by name."""
+    return (ORDER.index(style) if style in ORDER else len(ORDER), style)
+
+
 def table(points: list[dict]) -> str:
     """Markdown: one row per run, styles in ORDER (then by name), targets ascending."""
-    rows = sorted(points, key=lambda p: (ORDER.index(p["style"]) if p["style"] in ORDER
-                                         else len(ORDER), p["style"],
-                                         p["target_speed_bl_s"] or 0.0))
+    rows = sorted(points, key=lambda p: (order(p["style"]), p["target_speed_bl_s"] or 0.0))
     lines = ["| style | target (BL/s) | speed (BL/s) | speed (m/s) | off target "
              "| cost of transport | footfall pattern | as asked | 60 s test |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -119,6 +122,7 @@ def measure(paths: list[str], seconds: str, figure: Path) -> dict:
     was made."""
     explicit, found = find_run_files(paths)
     done, left_out = finished([*explicit, *found])
+    done.sort(key=lambda path: order(config(open_run(path)).style.name))  # the legend's
     if not done:
         raise SystemExit("no finished run among the files given")
     atlas = subprocess.run([str(BIN / "evogen-analyze"), "atlas", *map(str, done), "-o",
