@@ -88,14 +88,15 @@ def test_the_styles_table_is_the_atlas_of_the_finished_runs(run_dir, tmp_path):
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     saved = json.loads(out.read_text())
-    assert [Path(p["file"]).name for p in saved["points"]] == ["pace.h5", "trot.h5"]
+    # walk trot pace bound pronk: the legend's order and the table's, whatever the command's
+    assert [Path(p["file"]).name for p in saved["points"]] == ["trot.h5", "pace.h5"]
     assert saved["left_out"] == [] and saved["ranks"] == 1
     assert "style=… " in saved["how"] and "cost.target_speed_bl=…" in saved["how"]
     assert "cost.distance=steady" in saved["how"] and "run.path" not in saved["how"]
     rows = [line for line in proc.stdout.splitlines() if line.startswith("| trot")
             or line.startswith("| pace")]
-    assert [row.split(" | ")[0] for row in rows] == ["| trot", "| pace"]  # walk trot pace ...
-    for row, p in zip(rows, saved["points"][::-1]):
+    assert [row.split(" | ")[0] for row in rows] == ["| trot", "| pace"]
+    for row, p in zip(rows, saved["points"]):
         cells = row.strip("| ").split(" | ")
         assert cells[1:4] == [f"{p['target_speed_bl_s']:.1f}", f"{p['speed_bl_s']:.2f}",
                               f"{p['speed_m_s']:.2f}"]
