@@ -57,7 +57,7 @@ class DistanceMeasure(StrEnum):
 
 
 class FeedbackLaw(StrEnum):
-    open_loop, reflex = auto(), auto()
+    open_loop, reflex, by_creature = auto(), auto(), auto()
 
 
 class ConfigError(ValueError):
@@ -135,10 +135,13 @@ heading error (rad/rad) and the stride's scaling by the heading error (1/rad).""
 
 @dataclass
 class FeedbackConfig:
-    """Closed-loop control beyond the paper (evogen_dist/feedback.py): open_loop is the
-    paper's; reflex adds learned balance and heading feedback to the servo targets."""
+    """Closed-loop control beyond the paper (evogen_dist/feedback.py): reflex adds learned
+    balance and heading feedback to the servo targets; open_loop is the paper's. The default,
+    by_creature, is whichever passes more of the robustness test there (README "Open and
+    closed loop"): reflex for the built-in creatures, open_loop for creature=mjcf; a typed
+    Config (and so every run file) holds the law it resolved to."""
 
-    law: FeedbackLaw = FeedbackLaw.open_loop
+    law: FeedbackLaw = FeedbackLaw.by_creature
     gains: List[str] = field(default_factory=lambda: list(GAIN_KINDS))  # learned; others 0
     rate: float = 50.0  # Hz, control ticks (the targets' feedback part is held over a tick)
     # reflex: the perturbed learning episodes are commanded to turn by +-train_turn_deg
@@ -369,7 +372,15 @@ def to_typed(dict_cfg: Any) -> Config:
     typed = OmegaConf.to_object(merged)
     from evogen_dist.config_check import check
 
-    return check(typed)  # type: ignore[arg-type]
+    return check(_resolved(typed))  # type: ignore[arg-type]
+
+
+def _resolved(cfg: Config) -> Config:
+    """cfg with feedback.law=by_creature resolved: open_loop for an MJCF file, else reflex."""
+    if cfg.feedback.law == FeedbackLaw.by_creature:
+        cfg.feedback.law = (FeedbackLaw.open_loop if cfg.creature.name == "mjcf"
+                            else FeedbackLaw.reflex)
+    return cfg
 
 
 def to_yaml(cfg: Config) -> str:
@@ -379,8 +390,17 @@ def to_yaml(cfg: Config) -> str:
     return OmegaConf.to_yaml(OmegaConf.structured(cfg))
 
 
+# Defaults that changed: a logged config without the key (from a version before it existed)
+# ran with this value, not today's default.
+FORMER_DEFAULTS = {"feedback.law": FeedbackLaw.open_loop.name}
+
+
 def from_yaml(text: str) -> Config:
-    """Inverse of to_yaml."""
+    """Inverse of to_yaml, also for the configs that earlier versions logged."""
     from omegaconf import OmegaConf
 
-    return to_typed(OmegaConf.create(text))
+    logged = OmegaConf.create(text)
+    for key, value in FORMER_DEFAULTS.items():
+        if OmegaConf.select(logged, key) is None:
+            OmegaConf.update(logged, key, value, force_add=True)
+    return to_typed(logged)

@@ -156,18 +156,35 @@ def plain_replay(run, ctrl: np.ndarray, n_steps: int) -> float:
     return float(data.qpos[x] - run.header.init_qpos[x])
 
 
-def test_test_over_the_learning_episode_equals_the_log_and_mj_step(run_path, run):
-    gait = run.gait  # what `test` replays by default
-    proc = analyze("test", run_path, "--seconds", run.header.duration, "--json")
-    assert proc.returncode in (0, 1), proc.stderr
-    result = json.loads(proc.stdout)
-    logged = run.distance[gait.generation, gait.index]
-    assert result["distance_m"] == logged  # bitwise: the same physics
-    n_steps = round(result["simulated_s"] / run.header.timestep)
-    assert n_steps <= run.header.n_ctrl_steps
-    assert plain_replay(run, gait.targets, n_steps) == logged
-    assert result["planned_s"] == pytest.approx(run.header.duration)
-    assert (result["generation"], result["index"]) == (gait.generation, gait.index)
+def learning_episode_test(run_path) -> tuple[dict, float]:
+    """`test` of the run's gait over its learning episode, and the logged distance."""
+    with open_run(run_path) as run:
+        gait = run.gait  # what `test` replays by default
+        proc = analyze("test", run_path, "--seconds", run.header.duration, "--json")
+        assert proc.returncode in (0, 1), proc.stderr
+        result = json.loads(proc.stdout)
+        assert result["planned_s"] == pytest.approx(run.header.duration)
+        assert (result["generation"], result["index"]) == (gait.generation, gait.index)
+        return result, run.distance[gait.generation, gait.index]
+
+
+def test_test_over_the_learning_episode_equals_the_log(run_path):
+    result, logged = learning_episode_test(run_path)  # the default: reflex
+    assert result["distance_m"] == logged  # bitwise: the same physics and feedback
+
+
+def test_an_open_loop_test_equals_the_log_and_mj_step(tmp_path):
+    path = tmp_path / "open.h5"
+    proc = subprocess.run(command([*TINY, "feedback.law=open_loop", "validation.candidates=0",
+                                   f"run.path={path}"]), capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    result, logged = learning_episode_test(path)
+    assert result["distance_m"] == logged
+    with open_run(path) as run:
+        n_steps = round(result["simulated_s"] / run.header.timestep)
+        assert n_steps <= run.header.n_ctrl_steps
+        assert plain_replay(run, run.gait.targets, n_steps) == logged
 
 
 def test_continued_signal_equals_the_logged_targets(run):

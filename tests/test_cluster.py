@@ -29,11 +29,13 @@ def test_same_run_on_one_two_and_three_ranks(workdir):
     results = {}
     for ranks in (None, 2, 3):
         path = workdir / f"n{ranks or 1}.h5"
-        proc = run_cli([*TINY, "seed=0", f"run.path={path}"], ranks=ranks)
+        # 12 candidates: 3 of the reflex law's chunks of 4 (REFLEX_CHUNK), one for each rank
+        proc = run_cli([*TINY, "optimizer.popsize=12", "seed=0", f"run.path={path}"],
+                       ranks=ranks)
         assert proc.returncode == 0, proc.stderr
         results[ranks] = costs_and_genomes(path)
     genomes, costs, terms, gait = results[None]
-    assert genomes.shape == (3, 6, 40) and costs.shape == (3, 6)
+    assert genomes.shape == (3, 12, 40 + 12) and costs.shape == (3, 12)  # signals + gains
     assert np.all(np.isfinite(costs))
     for ranks in (2, 3):
         np.testing.assert_array_equal(results[ranks][0], genomes)
@@ -104,6 +106,7 @@ def test_exception_on_a_rank_ends_the_job_with_a_message(workdir, failing_rank):
     proc = subprocess.run(
         [str(BIN / "mpirun"), "-n", "2", sys.executable, str(script), str(failing_rank),
          *TINY, "optimizer.max_generations=5", "sim.perturbations=0",  # one run() each
+         "feedback.law=open_loop",  # the fault is injected into Simulator.run
          f"run.path={path}"],
         capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1, proc.stderr

@@ -245,7 +245,8 @@ def test_bad_input_is_one_line(args, expected, reflex_run):
 @pytest.mark.integration
 def test_steering_an_open_loop_gait_is_refused(tmp_path):
     path = tmp_path / "open.h5"
-    proc = run_cli([*TINY, "validation.candidates=0", f"run.path={path}"])
+    proc = run_cli([*TINY, "feedback.law=open_loop", "validation.candidates=0",
+                    f"run.path={path}"])
     assert proc.returncode == 0, proc.stderr
     proc = analyze("test", path, "--heading", "90@1")
     assert proc.returncode == 2 and "open-loop gait" in proc.stderr
@@ -305,3 +306,24 @@ def test_the_gait_record_holds_the_law(reflex_run):
         np.testing.assert_array_equal(gait.controller["gains"], gmap.to_gains(gait.genome))
         assert gait.controller["attach"].shape == (len(b.joint_names), 3)
         assert gait.controller["tick_steps"] == round(1 / (50 * cfg.sim.timestep))
+
+
+def test_the_default_law_by_creature_and_in_configs_logged_before_it():
+    """The default law is reflex for a built-in creature, open loop for an MJCF file, and the
+    typed config holds the law it resolved to; a run file whose logged config has no
+    `feedback` (an earlier version's) is read as what it ran: open loop."""
+    from omegaconf import OmegaConf
+
+    from evogen_dist.config import FeedbackLaw, from_yaml, to_yaml
+
+    mjcf = compose_config("creature=mjcf", f"creature.path={DATA / 'robot_dog.xml'}")
+    assert mjcf.feedback.law == FeedbackLaw.open_loop
+    assert compose_config("creature=hexapod").feedback.law == FeedbackLaw.reflex
+    assert compose_config("feedback.law=open_loop").feedback.law == FeedbackLaw.open_loop
+    cfg = compose_config()
+    assert cfg.feedback.law == FeedbackLaw.reflex
+    assert "by_creature" not in to_yaml(cfg)
+    logged = OmegaConf.to_container(OmegaConf.create(to_yaml(cfg)))
+    del logged["feedback"]
+    assert from_yaml(OmegaConf.to_yaml(logged)).feedback.law == FeedbackLaw.open_loop
+    assert from_yaml(to_yaml(cfg)).feedback.law == FeedbackLaw.reflex

@@ -23,7 +23,7 @@ def test_ranked_orders_by_cost_skips_the_diverged_and_keeps_ties_in_log_order():
 
 def evaluator(*overrides):
     cfg = compose_config("creature=quadruped", "sharing=mirrored", "validation.seconds=6",
-                         *overrides)
+                         "feedback.law=open_loop", *overrides)  # the test replays open loop
     return Evaluator(cfg, build_creature(cfg.creature, timestep=cfg.sim.timestep))
 
 
