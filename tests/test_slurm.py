@@ -258,7 +258,9 @@ def test_submitit_launcher_starts_an_n_rank_run(slurm_env, tmp_path: Path) -> No
     test extra (hydra-submitit-launcher)."""
     if importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None:
         pytest.skip("Hydra's submitit launcher is not installed: pip install -e '.[slurm]'")
-    budget = [*TINY, "optimizer.max_generations=3", "seed=3", "validation.candidates=2"]
+    # 12 candidates: 3 of the reflex law's chunks of 4 (REFLEX_CHUNK), one for each rank
+    budget = ["optimizer.popsize=12", "sim.duration=0.5", "optimizer.max_generations=3",
+              "seed=3", "validation.candidates=2"]
     local = tmp_path / "local.h5"
     here = sh(slurm_env, str(BIN / PROGRAM), *budget, f"run.path={local}", cwd=tmp_path,
               timeout=120)
