@@ -170,9 +170,15 @@ def machine_info() -> dict[str, Any]:
     }
 
 
-def figure(name: str, value: float | None, *, unit: str, goal: str | None, met: bool | None,
-           how: str) -> dict[str, Any]:
-    """One row of the README table."""
+def figure(name: str, value: float | None, *, unit: str, how: str, goal: str | None = None,
+           at_least: float | None = None, at_most: float | None = None) -> dict[str, Any]:
+    """One row of the README table. A bound (at_least or at_most) is its goal, and whether
+    value meets it; `goal` alone is a goal in words, not checked."""
+    met = None
+    if at_least is not None:
+        goal, met = f">= {at_least}", value >= at_least
+    elif at_most is not None:
+        goal, met = f"<= {at_most}", value <= at_most
     return {"figure": name, "value": value, "unit": unit, "goal": goal, "met": met, "how": how}
 
 

@@ -84,7 +84,7 @@ def main() -> None:
     wall_ratio = benchlib.paired_ratio(seconds["off"]["wall"], seconds["on"]["wall"])
     figures = [benchlib.figure(
         "early stop speed-up, early generations", ratio["median"],
-        unit="x evals/s (early_stop=true / false)", goal=None, met=None,
+        unit="x evals/s (early_stop=true / false)",
         how=(f"first {args.generations} default CMA-ES populations ({n_candidates} candidates, "
              f"{fell.mean():.0%} fall), each evaluated by both evaluators in turn; median of "
              f"{args.rounds} rounds, CPU time (wall-time ratio {wall_ratio['median']:.2f})"))]

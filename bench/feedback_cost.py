@@ -134,7 +134,7 @@ def main() -> None:
         value = r["reflex"]["ratio_cpu"]["median"]
         figures.append(benchlib.figure(
             f"closed-loop sim efficiency, {creature}", value, unit="x raw MuJoCo steps/s",
-            goal=f">= {GOAL}", met=value >= GOAL,
+            at_least=GOAL,
             how=(f"Evaluator.evaluate, feedback.law=reflex at {r['control_rate_hz']:g} Hz, of a "
                  f"rank's share ({r['share']} genomes x {r['episodes_per_candidate']} "
                  f"episodes) vs one mujoco.rollout call per episode over its open-loop "

@@ -26,6 +26,7 @@ from collections import Counter
 from datetime import datetime, timezone
 from pathlib import Path
 
+import readme
 from evogen_dist.judge import ON_TARGET
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -222,9 +223,7 @@ SECTIONS = {  # README section: (marker, heading, how a row's run is started)
 
 def write_readme(rows: list[dict], extra: list[str], section: str) -> None:
     marker, heading, how = SECTIONS[section]
-    readme = ROOT / "README.md"
-    text = readme.read_text()
-    start, end = f"<!-- {marker}:start -->", f"<!-- {marker}:end -->"
+    start, end = readme.markers(marker)
     per_row = {o for r in rows for o in r.get("settings", [])}  # shown in the table instead
     budget = " ".join(o for o in extra if o not in per_row) or "the defaults"
     floor = ("at least 1 body length/s" if not any(target_of(r.get("settings", []))
@@ -242,9 +241,7 @@ def write_readme(rows: list[dict], extra: list[str], section: str) -> None:
         f"over seeds; made by "
         f"{provenance(rows)}."
         f"\n\n{table(rows)}\n{end}")
-    if start not in text:
-        raise SystemExit(f"README.md: no {start} ... {end} section to write the table into")
-    readme.write_text(text[:text.index(start)] + block + text[text.index(end) + len(end):])
+    readme.write_section(marker, block)
 
 
 def kept_rows(out: Path, grid: list[tuple[str, str, int]], extra: list[str],

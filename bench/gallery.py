@@ -17,10 +17,12 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
+import readme
+
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 IMAGES = ROOT / "docs" / "img" / "gallery"
-MARKERS = ("<!-- gallery:start -->", "<!-- gallery:end -->")
+MARKERS = readme.markers("gallery")
 
 
 def model_name(run: Path) -> str:
@@ -88,12 +90,7 @@ def main() -> None:
     if args.no_readme:
         print(text)
         return
-    readme = ROOT / "README.md"
-    old = readme.read_text()
-    if MARKERS[0] not in old:
-        raise SystemExit(f"README.md: no {MARKERS[0]} ... {MARKERS[1]} section to write into")
-    start, end = old.index(MARKERS[0]), old.index(MARKERS[1]) + len(MARKERS[1])
-    readme.write_text(old[:start] + text + old[end:])
+    readme.write_section("gallery", text)
 
 
 if __name__ == "__main__":

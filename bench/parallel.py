@@ -380,7 +380,6 @@ def main() -> None:
     figures = [
         benchlib.figure(
             "parallel efficiency, -n 2 vs -n 1", efficiency, unit="(evals/s ratio / 2)",
-            goal=None, met=None,
             how=(f"{args.pairs} interleaved pairs of real mpirun runs at the defaults (early "
                  f"stop on), {args.generations} generations; generation loop from the run file "
                  f"(end to end incl. start-up: {e2e:.2f}); same costs at n1 and n2: "
@@ -388,28 +387,28 @@ def main() -> None:
                  f"{slowdown:.2f}x that at n1")),
         benchlib.figure(
             "this machine's 2-process ceiling", hw / 2, unit="(throughput ratio / 2)",
-            goal=None, met=None,
             how=("2 independent single-process evaluators at once vs 1 (no MPI), measured "
                  "after each n1/n2 pair")),
         benchlib.figure(
             "-n 2 efficiency relative to the ceiling", relative, unit="(median over pairs)",
-            goal=f">= {CEILING_GOAL}", met=relative >= CEILING_GOAL,
+            at_least=CEILING_GOAL,
             how="each pair's -n 2 / -n 1 speed-up over the ceiling measured right after it"),
         benchlib.figure(
             "master's share of generation time, -n 2", share, unit="fraction",
-            goal=f"<= {MASTER_SHARE_GOAL}", met=share <= MASTER_SHARE_GOAL,
+            at_most=MASTER_SHARE_GOAL,
             how=("per generation: step of elapsed_s minus the busiest rank's summed "
                  "eval_time_s, summed over generations (ask, tell, the MPI traffic; the "
                  "HDF5 commit overlaps the next generation)")),
         benchlib.figure(
             "load imbalance, -n 2, early stop on", imbalance, unit="fraction",
-            goal=f"<= {IMBALANCE_GOAL}", met=imbalance <= IMBALANCE_GOAL,
+            at_most=IMBALANCE_GOAL,
             how=("per generation: the busiest rank's summed eval_time_s minus the mean "
-                 "rank's, over the generation's period, summed (the work queue: chunks of one "
-                 "candidate handed out as ranks finish)")),
+                 "rank's, over the generation's period, summed (the work queue: chunks of "
+                 "Evaluator.chunk candidates, 1 open loop and 4 reflex, handed out as ranks "
+                 "finish)")),
         benchlib.figure(
             "dispatch overhead per candidate, -n 2", d2 / zero[2]["popsize"] * 1e6,
-            unit="us (zero-cost evaluator)", goal=None, met=None,
+            unit="us (zero-cost evaluator)",
             how=(f"median generation {d2 * 1e6:.0f} us for {zero[2]['popsize']} candidates "
                  "(control broadcast, Bcast of the genomes, chunks handed out and answered); "
                  "one candidate per rank, 20 ms each: "
@@ -422,8 +421,7 @@ def main() -> None:
         figures.append(benchlib.figure(
             f"ranks one master keeps >= 90 % busy, {row['eval_time_s']:g} s per candidate",
             as_is["ranks_90pct_busy"], unit="ranks (on paper)",
-            goal=f">= {RANKS_GOAL}" if at_goal else None,
-            met=as_is["ranks_90pct_busy"] >= RANKS_GOAL if at_goal else None,
+            at_least=RANKS_GOAL if at_goal else None,
             how=(f"popsize max(24, N), measured master work and dispatch, every extra rank "
                  f"costing the first worker's dispatch (conservative); each costing the "
                  f"master's measured work for one worker: {by_work['ranks_90pct_busy']:,}; "

@@ -12,9 +12,11 @@ import json
 import sys
 from pathlib import Path
 
+import readme
+
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "bench" / "results"
-START, END = "<!-- bench:start -->", "<!-- bench:end -->"
+START, END = readme.markers("bench")
 ORDER = ("sim_efficiency", "feedback_cost", "early_stop", "parallel", "vs_evalparallel",
          "time_to_gait")
 
@@ -157,13 +159,7 @@ def main() -> None:
     if args.print:
         print(text)
         return
-    readme = args.readme.read_text()
-    if readme.count(START) != 1 or readme.count(END) != 1 or \
-            readme.index(START) > readme.index(END):
-        sys.exit(f"report: {args.readme}: expected one {START} ... {END} pair")
-    head, rest = readme.split(START, 1)
-    _, tail = rest.split(END, 1)
-    args.readme.write_text(head + text + tail)
+    readme.write_section("bench", text, args.readme)
     print(f"wrote the benchmark section of {args.readme}", file=sys.stderr)
 
 

@@ -280,8 +280,7 @@ def main() -> None:
             value = r["ratio_cpu"]["median"]
             figures.append(benchlib.figure(
                 f"sim efficiency, {creature}, {case}, {args.steps} steps", value,
-                unit="x raw MuJoCo steps/s", goal=f">= {GOAL}" if goal else None,
-                met=value >= GOAL if goal else None,
+                unit="x raw MuJoCo steps/s", at_least=GOAL if goal else None,
                 how=(f"Evaluator.evaluate of a rank's share ({res['share']} genomes) vs "
                      f"{r['raw']}; same model and start "
                      f"state, final state bitwise equal: {r['final_state_bitwise_equal']}; "

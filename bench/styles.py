@@ -21,6 +21,7 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
+import readme
 from evogen_dist.analysis.runs import config, find_run_files
 from evogen_dist.runlog import open_run
 
@@ -28,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 RESULTS = ROOT / "bench" / "results" / "styles.json"
 FIGURE = Path("docs/img/atlas/quadruped.png")  # relative to ROOT, as README links it
-MARKERS = ("<!-- styles:start -->", "<!-- styles:end -->")
+MARKERS = readme.markers("styles")
 ORDER = ("walk", "trot", "pace", "bound", "pronk")  # the table's; other styles after these
 
 
@@ -108,15 +109,6 @@ def block(saved: dict) -> str:
         f"![footfall diagrams]({diagrams.as_posix()})", MARKERS[1]])
 
 
-def write_readme(saved: dict) -> None:
-    readme = ROOT / "README.md"
-    text = readme.read_text()
-    if MARKERS[0] not in text:
-        raise SystemExit(f"README.md: no {MARKERS[0]} ... {MARKERS[1]} section to write into")
-    start, end = text.index(MARKERS[0]), text.index(MARKERS[1]) + len(MARKERS[1])
-    readme.write_text(text[:start] + block(saved) + text[end:])
-
-
 def measure(paths: list[str], seconds: str, figure: Path) -> dict:
     """The atlas of the finished runs among `paths` (files, or folders of *.h5), and how it
     was made."""
@@ -160,7 +152,7 @@ def main() -> None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(saved, indent=1))
     if not args.no_readme:
-        write_readme(saved)
+        readme.write_section("styles", block(saved))
     print(block(saved))
 
 

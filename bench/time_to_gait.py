@@ -158,7 +158,7 @@ def figure_of(label: str, r: dict) -> dict:
                f"successive bests tested, the last fails: {failed}")
     return benchlib.figure(f"time to gait, {label} (mpirun -n {RANKS})", value,
                            unit="s wall", goal="paper: ~7 min on 12 cores (biped)",
-                           met=None, how=how)
+                           how=how)
 
 
 def main() -> None:

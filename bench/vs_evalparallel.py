@@ -95,15 +95,13 @@ def main() -> None:
     figures = [
         benchlib.figure(
             "ours vs pycma EvalParallel2, like for like, 2 processes, end to end",
-            e2e["median"], unit="x (pycma wall time / ours)", goal=f">= {GOAL}",
-            met=e2e["median"] >= GOAL,
+            e2e["median"], unit="x (pycma wall time / ours)", at_least=GOAL,
             how=(f"defaults, {args.generations} generations of 24, {args.pairs} interleaved "
                  f"pairs, process start to exit (ours: mpirun, Hydra, the run file; "
                  f"validation.candidates=0); {same}")),
         benchlib.figure(
             "ours vs pycma EvalParallel2, like for like, 2 processes, steady state",
-            steady["median"], unit="x (pycma wall time / ours)", goal=f">= {GOAL}",
-            met=steady["median"] >= GOAL,
+            steady["median"], unit="x (pycma wall time / ours)", at_least=GOAL,
             how=(f"the same runs, generations 2..{args.generations} (ours: the run file's "
                  "elapsed_s; pycma: its loop's clock)")),
     ]

@@ -94,7 +94,7 @@ def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
             verdict = judge(episode, body_length=creature.body_length, mass=creature.mass,
                             limits=limits)
             passed += verdict.passed
-            held += all(ok for check, ok in verdict.checks.items() if check != "speed")
+            held += verdict.held
             to_go = len(plans) - left
             if (passed + to_go, held + to_go) <= best:  # cannot beat the best so far
                 break

@@ -64,6 +64,11 @@ class Judgement:
     def passed(self) -> bool:
         return all(self.checks.values())
 
+    @property
+    def held(self) -> bool:
+        """Passed every check but the speed floor."""
+        return all(ok for name, ok in self.checks.items() if name != "speed")
+
 
 def judge(episode: Episode, *, body_length: float, mass: float, limits: Limits) -> Judgement:
     """Judge a replay: `episode` summarises it, body_length (m) and mass (kg) of the creature."""
