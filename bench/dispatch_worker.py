@@ -2,11 +2,11 @@
 
 Run under mpirun (bench/parallel.py does): every rank builds evogen_dist.cluster.Cluster, and
 rank 0 drives many generations exactly as driver.Master.evaluate does, the control broadcast
-("evaluate", generation, P, chunk) followed by Cluster.evaluate (Bcast of the (P, D) genomes,
-the work queue's chunks of one candidate handed out and answered, each worker released; rank
-0's own thread evaluating its share), with an evaluator that returns zeros, at once or after
-sleeping --eval-ms per candidate (so that the workers get their share; asleep, it leaves the
-core to the master's dispatch).
+("evaluate", generation, P, chunk) followed by Cluster.evaluate (the (P, D) genomes sent to
+every rank, the work queue's chunks of one candidate handed out and answered, each worker
+released; rank 0's own thread evaluating its share), with an evaluator that returns zeros,
+at once or after sleeping --eval-ms per candidate (so that the workers get their share;
+asleep, it leaves the core to the master's dispatch).
 Rank 0 times every generation and writes their mean, median and percentiles (seconds), how
 many candidates per generation the workers evaluated, and the time per generation its MPI
 thread worked rather than waited (Cluster.dispatch_busy_s), to the JSON file given.

@@ -20,7 +20,7 @@
    time of the other ranks, not the master's; with early stop on (the default).
 
 3. Dispatch. bench/dispatch_worker.py under mpirun -n 1 2 3 4 6 8 (oversubscribed beyond 2
-   on this machine) drives Cluster.evaluate as the driver does (control broadcast, Bcast of
+   on this machine) drives Cluster.evaluate as the driver does (control broadcast, sends of
    the genomes, the work queue's chunks handed out and answered, the workers released):
    (a) popsize 24 with an evaluator that returns zeros at once; (b) one candidate per rank
    (popsize N) with an evaluator that sleeps 20 ms, so that every worker gets its candidate
@@ -410,7 +410,7 @@ def main() -> None:
             "dispatch overhead per candidate, -n 2", d2 / zero[2]["popsize"] * 1e6,
             unit="us (zero-cost evaluator)",
             how=(f"median generation {d2 * 1e6:.0f} us for {zero[2]['popsize']} candidates "
-                 "(control broadcast, Bcast of the genomes, chunks handed out and answered); "
+                 "(control broadcast, the genomes sent, chunks handed out and answered); "
                  "one candidate per rank, 20 ms each: "
                  + ", ".join(f"n{n} +{one[n]['overhead_s'] * 1e3:.2f} ms" for n in one)
                  + " (beyond 2: oversubscribed)")),

@@ -1,14 +1,15 @@
 """The MPI layer, and the only module that imports mpi4py.
 
 Rank 0 (the master) drives; every rank, the master included, evaluates each population. The
-genomes go out to every rank with one Bcast of float64; then the master hands out chunks of
-candidate indices as ranks finish (workqueue.py: the work balances itself whatever early
-stop makes a candidate cost), each worker holding the chunk it evaluates and the next. A
-worker answers for each chunk with its rows [cost, terms..., diverged, fell, distance,
-seconds] (float64), or with its error's text, or with "skipped" for a chunk another rank
-took over. The master's main thread does its MPI (hands out, takes in, releases) while a
-second thread evaluates the master's own chunks. Control messages (start a job, evaluate
-generation g, stop) are small broadcasts.
+genomes go out to every rank as float64, sent without blocking (so that the master's wait
+for a rank that stopped, even before it took them, is bounded like the rest); then the
+master hands out chunks of candidate indices as ranks finish (workqueue.py: the work
+balances itself whatever early stop makes a candidate cost), each worker holding the chunk
+it evaluates and the next. A worker answers for each chunk with its rows [cost, terms...,
+diverged, fell, distance, seconds] (float64), or with its error's text, or with "skipped"
+for a chunk another rank took over. The master's main thread does its MPI (hands out, takes
+in, releases) while a second thread evaluates the master's own chunks. Control messages
+(start a job, evaluate generation g, stop) are small broadcasts.
 
 A failure while evaluating on any rank is caught there, reported, and raised on the master as
 EvaluationFailed naming the rank, generation, candidate and exception; the master then tells
@@ -42,7 +43,8 @@ class RankUnresponsive(RuntimeError):
     """A rank did not answer for the chunks it holds within the master's timeout."""
 
 
-_RESULT, _ERROR, _CONTROL = 17, 18, 19  # message tags: a chunk's answer; its error; master's
+_RESULT, _ERROR, _CONTROL, _POPULATION = 17, 18, 19, 20  # message tags: a chunk's answer; its
+# error; master's control; the genomes
 _ASSIGN, _SKIP, _RELEASE = 0, 1, 2  # control: evaluate [lo, hi); skip it; the population is done
 _EVALUATED, _FAILED, _SKIPPED = 0, 1, 2  # what a worker's answer for a chunk says
 _POLL_S = 0.0005  # the master's helper thread polls for answers (MPI's blocking calls spin)
@@ -96,19 +98,23 @@ class Cluster:
     def evaluate(self, evaluate: Callable[[NDArray], Evaluation], genomes: NDArray | None,
                  generation: int, n_candidates: int, n_genes: int, n_terms: int, *,
                  chunk: int = 1, timeout: float | None = None) -> Gathered | None:
-        """Collective: broadcast (P, D) genomes from the master, evaluate them on every rank
-        in chunks of `chunk` candidates handed out as ranks finish (workqueue.py), gather
-        the results. Returns Gathered on the master, None elsewhere. `generation` (0-based,
+        """Collective: send (P, D) genomes from the master to every rank, evaluate them on
+        every rank in chunks of `chunk` candidates handed out as ranks finish (workqueue.py),
+        gather the results. Returns Gathered on the master, None elsewhere. `generation` (0-based,
         as in the run file) only labels error messages. On the master, `timeout` (s from the
         call) bounds the wait for every rank's answers."""
         started = time.monotonic()
         population = (np.ascontiguousarray(genomes, dtype=np.float64) if self.is_master
                       else np.empty((n_candidates, n_genes)))
-        self.comm.Bcast(population, root=0)
         width = 5 + n_terms
         if not self.is_master:
+            self.comm.Recv(population, source=0, tag=_POPULATION)
             self._serve(evaluate, population, generation, chunk, width)
             return None
+        # Not a Bcast: a message this size goes by rendezvous, and a blocking send to a
+        # stopped rank would wait forever, before the timeout below begins to count.
+        sent = [self.comm.Isend(population, dest=worker, tag=_POPULATION)
+                for worker in range(1, self.size)]
         rows = np.empty((n_candidates, width))
         rank = np.zeros(n_candidates, dtype=np.int32)
         if self.size == 1:
@@ -118,6 +124,7 @@ class Cluster:
         else:
             deadline = None if timeout is None else started + timeout
             self._share(evaluate, population, generation, chunk, rows, rank, deadline, started)
+            MPI.Request.Waitall(sent)  # complete: every worker answered, so it took them
         return Gathered(Evaluation(
             costs=rows[:, 0], terms=rows[:, 1:1 + n_terms],
             diverged=rows[:, 1 + n_terms].astype(bool), fell=rows[:, 2 + n_terms].astype(bool),

@@ -8,13 +8,15 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
+import textwrap
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import command, run_cli, uninterrupted_run, wait_for_generations
+from conftest import BIN, command, run_cli, uninterrupted_run, wait_for_generations
 from evogen_dist.runlog import RunLogWriteError, lock_path, open_run
 
 pytestmark = pytest.mark.integration  # real mpirun jobs, a real tmpfs
@@ -135,6 +137,52 @@ def test_a_hung_rank_ends_the_job_naming_it_and_resume_finishes_bitwise(tmp_path
     resumed = run_cli([f"resume={path}"], ranks=2)
     assert resumed.returncode == 0, resumed.stderr
     assert_same_as(reference, path)
+
+
+# Rank 1 stops itself between two populations, before it takes the second one's genomes:
+# the master's send of (24, 52) float64 goes by rendezvous, and must not wait past its timeout.
+STOPS_BEFORE_THE_GENOMES = textwrap.dedent("""
+    import os, signal, sys
+    import numpy as np
+    from evogen_dist.cluster import Cluster, RankUnresponsive
+    from evogen_dist.evaluate import Evaluation
+
+    def evaluate(genomes):
+        n = len(genomes)
+        return Evaluation(costs=genomes[:, 0], terms=np.zeros((n, 2)), diverged=np.zeros(n, bool),
+                          fell=np.zeros(n, bool), distance=np.zeros(n), eval_time_s=np.zeros(n))
+
+    cluster = Cluster()
+    genomes = np.random.default_rng(0).random((24, 52))
+    for generation in range(2):
+        if cluster.is_master:
+            cluster.broadcast(("evaluate", generation))
+            try:
+                cluster.evaluate(evaluate, genomes, generation, 24, 52, 2, chunk=4, timeout=3)
+            except RankUnresponsive as exc:
+                print("unresponsive:", exc, flush=True)
+                cluster.abort(75)
+        else:
+            cluster.broadcast()
+            if generation == 1:
+                os.kill(os.getpid(), signal.SIGSTOP)
+            cluster.evaluate(evaluate, None, generation, 24, 52, 2, chunk=4)
+""")
+
+
+def test_a_rank_stopped_before_it_takes_the_genomes_is_named_within_the_timeout(tmp_path):
+    script = tmp_path / "stops.py"
+    script.write_text(STOPS_BEFORE_THE_GENOMES)
+    proc = subprocess.Popen([str(BIN / "mpirun"), "-n", "2", sys.executable, str(script)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=120)  # a hang guard, not a timing
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 75, err
+    assert "unresponsive: rank 1 on host " in out and "has not answered for 3 s" in out, out
 
 
 def test_a_second_job_on_a_live_run_file_is_refused_whatever_overwrite_says(tmp_path):
