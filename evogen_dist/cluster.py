@@ -9,7 +9,8 @@ it evaluates and the next. A worker answers for each chunk with its rows [cost, 
 diverged, fell, distance, seconds] (float64), or with its error's text, or with "skipped"
 for a chunk another rank took over. The master's main thread does its MPI (hands out, takes
 in, releases) while a second thread evaluates the master's own chunks. Control messages
-(start a job, evaluate generation g, stop) are small broadcasts.
+(start a job, evaluate generation g, stop) are small broadcasts. The gait choice's
+validation replays are spread the same way (`map_rows`), a candidate at a time.
 
 A failure while evaluating on any rank is caught there, reported, and raised on the master as
 EvaluationFailed naming the rank, generation, candidate and exception; the master then tells
@@ -98,46 +99,64 @@ class Cluster:
     def evaluate(self, evaluate: Callable[[NDArray], Evaluation], genomes: NDArray | None,
                  generation: int, n_candidates: int, n_genes: int, n_terms: int, *,
                  chunk: int = 1, timeout: float | None = None) -> Gathered | None:
-        """Collective: send (P, D) genomes from the master to every rank, evaluate them on
-        every rank in chunks of `chunk` candidates handed out as ranks finish (workqueue.py),
-        gather the results. Returns Gathered on the master, None elsewhere. `generation` (0-based,
-        as in the run file) only labels error messages. On the master, `timeout` (s from the
-        call) bounds the wait for every rank's answers."""
-        started = time.monotonic()
-        population = (np.ascontiguousarray(genomes, dtype=np.float64) if self.is_master
-                      else np.empty((n_candidates, n_genes)))
-        width = 5 + n_terms
-        if not self.is_master:
-            self.comm.Recv(population, source=0, tag=_POPULATION)
-            self._serve(evaluate, population, generation, chunk, width)
+        """Collective: evaluate (P, D) genomes of the master on every rank (`map_rows`), in
+        chunks of `chunk` candidates. Returns Gathered on the master, None elsewhere.
+        `generation` (0-based, as in the run file) only labels error messages."""
+        def rows_of(genomes: NDArray) -> NDArray:
+            result = evaluate(genomes)
+            return np.column_stack([result.costs, result.terms, result.diverged, result.fell,
+                                    result.distance, result.eval_time_s])
+
+        mapped = self.map_rows(rows_of, genomes, n_candidates, n_genes, 5 + n_terms,
+                               chunk=chunk, timeout=timeout, label=f"generation {generation}")
+        if mapped is None:
             return None
-        # Not a Bcast: a message this size goes by rendezvous, and a blocking send to a
-        # stopped rank would wait forever, before the timeout below begins to count.
-        sent = [self.comm.Isend(population, dest=worker, tag=_POPULATION)
-                for worker in range(1, self.size)]
-        rows = np.empty((n_candidates, width))
-        rank = np.zeros(n_candidates, dtype=np.int32)
-        if self.size == 1:
-            error = _evaluate_rows(evaluate, population, 0, generation, rows)
-            if error is not None:
-                raise EvaluationFailed(f"rank 0: {error}")
-        else:
-            deadline = None if timeout is None else started + timeout
-            self._share(evaluate, population, generation, chunk, rows, rank, deadline, started)
-            MPI.Request.Waitall(sent)  # complete: every worker answered, so it took them
+        rows, rank = mapped
         return Gathered(Evaluation(
             costs=rows[:, 0], terms=rows[:, 1:1 + n_terms],
             diverged=rows[:, 1 + n_terms].astype(bool), fell=rows[:, 2 + n_terms].astype(bool),
             distance=rows[:, 3 + n_terms], eval_time_s=rows[:, 4 + n_terms]), rank)
 
-    def _share(self, evaluate: Callable[[NDArray], Evaluation], population: NDArray,
-               generation: int, chunk: int, rows: NDArray, rank: NDArray,
+    def map_rows(self, function: Callable[[NDArray], NDArray], items: NDArray | None,
+                 n_items: int, item_width: int, width: int, *, chunk: int = 1,
+                 timeout: float | None = None, label: str = "") -> tuple[NDArray, NDArray] | None:
+        """Collective: send items (n, item_width) float64 from the master to every rank,
+        apply function ((k, item_width) -> (k, width) float64) to chunks of `chunk` of them
+        handed out as ranks finish (workqueue.py), gather the rows. Returns rows (n, width)
+        and each item's rank (n,) on the master, None elsewhere. `label` ("generation 3")
+        begins error messages. On the master, `timeout` (s from the call) bounds the wait for
+        every rank's answers."""
+        started = time.monotonic()
+        items = (np.ascontiguousarray(items, dtype=np.float64) if self.is_master
+                 else np.empty((n_items, item_width)))
+        if not self.is_master:
+            self.comm.Recv(items, source=0, tag=_POPULATION)
+            self._serve(function, items, label, chunk, width)
+            return None
+        # Not a Bcast: a message this size goes by rendezvous, and a blocking send to a
+        # stopped rank would wait forever, before the timeout below begins to count.
+        sent = [self.comm.Isend(items, dest=worker, tag=_POPULATION)
+                for worker in range(1, self.size)]
+        rows = np.empty((n_items, width))
+        rank = np.zeros(n_items, dtype=np.int32)
+        if self.size == 1:
+            error = _apply(function, items, 0, label, rows)
+            if error is not None:
+                raise EvaluationFailed(f"rank 0: {error}")
+        else:
+            deadline = None if timeout is None else started + timeout
+            self._share(function, items, label, chunk, rows, rank, deadline, started)
+            MPI.Request.Waitall(sent)  # complete: every worker answered, so it took them
+        return rows, rank
+
+    def _share(self, function: Callable[[NDArray], NDArray], items: NDArray, label: str,
+               chunk: int, rows: NDArray, rank: NDArray,
                deadline: float | None, started: float) -> None:
         """Master: hand the chunks of the queue out to the workers (this thread, the only one
         that calls MPI: MPI_THREAD_FUNNELED is enough) while a second thread evaluates chunks
-        of the same queue; fill rows (P, width) and rank (P,). Raises EvaluationFailed for
+        of the same queue; fill rows (n, width) and rank (n,). Raises EvaluationFailed for
         the lowest failing rank, RankUnresponsive for a rank silent past `deadline`."""
-        queue = WorkQueue(len(population), chunk, self.size - 1)
+        queue = WorkQueue(len(items), chunk, self.size - 1)
         outcome = _Outcome()
         released: set[int] = set()
         handing_out = time.thread_time()
@@ -145,8 +164,7 @@ class Cluster:
             self._give(queue, worker, released)
         self.dispatch_busy_s += time.thread_time() - handing_out
         own = threading.Thread(target=_evaluate_own, daemon=True,
-                               args=(evaluate, population, generation, queue, rows, rank,
-                                     outcome))
+                               args=(function, items, label, queue, rows, rank, outcome))
         own.start()
         try:
             self._hand_out(queue, rows, rank, outcome, deadline, chunk, released)
@@ -221,8 +239,8 @@ class Cluster:
     def _control(self, worker: int, kind: int, piece: tuple[int, int] = (0, 0)) -> None:
         self.comm.Send(np.array([kind, *piece], dtype=np.int64), dest=worker, tag=_CONTROL)
 
-    def _serve(self, evaluate: Callable[[NDArray], Evaluation], population: NDArray,
-               generation: int, chunk: int, width: int) -> None:
+    def _serve(self, function: Callable[[NDArray], NDArray], items: NDArray, label: str,
+               chunk: int, width: int) -> None:
         """Worker: evaluate the chunks the master assigns, in order, answering for each (its
         rows, its error, or that it was skipped), until released."""
         held: deque[tuple[int, int]] = deque()
@@ -242,8 +260,8 @@ class Cluster:
                     self.comm.Send(out[:3], dest=0, tag=_RESULT)
                 continue
             lo, hi = held.popleft()
-            error = _evaluate_rows(evaluate, population[lo:hi], lo, generation,
-                                   out[3:3 + (hi - lo) * width].reshape(hi - lo, width))
+            error = _apply(function, items[lo:hi], lo, label,
+                           out[3:3 + (hi - lo) * width].reshape(hi - lo, width))
             out[:3] = lo, hi, _EVALUATED if error is None else _FAILED
             self.comm.Send(out[:3 + (hi - lo) * width], dest=0, tag=_RESULT)
             if error is not None:
@@ -259,16 +277,15 @@ class _Outcome:
     crashed: BaseException | None = None  # a failure of the master's own code, not a rank's
 
 
-def _evaluate_own(evaluate: Callable[[NDArray], Evaluation], population: NDArray,
-                  generation: int, queue: WorkQueue, rows: NDArray, rank: NDArray,
-                  outcome: _Outcome) -> None:
+def _evaluate_own(function: Callable[[NDArray], NDArray], items: NDArray, label: str,
+                  queue: WorkQueue, rows: NDArray, rank: NDArray, outcome: _Outcome) -> None:
     """The master's evaluating thread: chunks from `queue` (or taken over from a worker, once
     it is empty) into rows and rank, until none is left."""
     try:
         while (piece := queue.take() or queue.steal()) is not None:
             lo, hi = piece
             out = np.empty((hi - lo, rows.shape[1]))
-            error = _evaluate_rows(evaluate, population[lo:hi], lo, generation, out)
+            error = _apply(function, items[lo:hi], lo, label, out)
             if error is not None:
                 outcome.failures.setdefault(0, error)
                 queue.stop()
@@ -280,19 +297,15 @@ def _evaluate_own(evaluate: Callable[[NDArray], Evaluation], population: NDArray
         queue.stop()
 
 
-def _evaluate_rows(evaluate: Callable[[NDArray], Evaluation], genomes: NDArray, first: int,
-                   generation: int, out: NDArray) -> str | None:
-    """Evaluate genomes (n, D), candidates first.. of the population, into out (n, width):
-    rows [cost, terms..., diverged, fell, distance, seconds]. Returns the error's text, naming
-    generation and candidate, or None."""
+def _apply(function: Callable[[NDArray], NDArray], items: NDArray, first: int, label: str,
+           out: NDArray) -> str | None:
+    """function(items (n, item_width)), items first.. of the whole, into out (n, width).
+    Returns the error's text, beginning with label and naming the item, or None."""
     try:
-        result = evaluate(genomes)
-        out[:] = np.column_stack([result.costs, result.terms, result.diverged, result.fell,
-                                  result.distance, result.eval_time_s])
+        out[:] = function(items)
     except CandidateError as exc:  # reported to the master, which stops the whole job
         cause = exc.__cause__
-        return (f"generation {generation}, candidate {first + exc.index}: "
-                f"{type(cause).__name__}: {cause}")
+        return f"{label}, candidate {first + exc.index}: {type(cause).__name__}: {cause}"
     except Exception as exc:
-        return f"generation {generation}: {type(exc).__name__}: {exc}"
+        return f"{label}: {type(exc).__name__}: {exc}"
     return None

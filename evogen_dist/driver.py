@@ -35,7 +35,7 @@ from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered, RankUnrespo
 from evogen_dist.config import Config
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluator
-from evogen_dist.gait_choice import GaitChoice, choose_gait, validation_plans
+from evogen_dist.gait_choice import GaitChoice, Validation, choose_gait
 from evogen_dist.progress import Progress, describe_legs
 from evogen_dist.resume import check_replayed, check_resumable
 from evogen_dist.runlog import (
@@ -127,13 +127,18 @@ class Master:
         """Collective: every rank evaluates chunks of genomes (P, D) as it finishes the last,
         within the watchdog's bound (cluster.watchdog_*: the floor, or the factor times the slowest
         generation so far)."""
-        c = self.cfg.cluster
-        bound = max(c.watchdog_floor, c.watchdog_factor * self.slowest_generation)
         chunk = self.evaluator.chunk
         protocol.request_evaluation(self.cluster, generation, len(genomes), chunk)
         return self.cluster.evaluate(self.evaluator.evaluate, genomes, generation,
                                      len(genomes), self.n_genes, self.n_terms, chunk=chunk,
-                                     timeout=bound)
+                                     timeout=self.watchdog())
+
+    def watchdog(self, work: float = 1.0) -> float:
+        """s, how long the master waits for the ranks' answers to a collective that is
+        `work` times a generation's simulation per rank (cluster.watchdog_*: the floor, or
+        the factor times the slowest generation so far, scaled by `work`)."""
+        c = self.cfg.cluster
+        return max(c.watchdog_floor, c.watchdog_factor * self.slowest_generation * work)
 
     def run(self, writer: RunWriter, logged: Run | None) -> int:
         cfg = self.cfg
@@ -215,19 +220,33 @@ class Master:
         return EXIT_OK
 
     def choose_gait(self, history: list[Generation]) -> GaitChoice | None:
-        """The run's gait (evogen_dist/gait_choice.py), on rank 0 alone."""
+        """The run's gait (evogen_dist/gait_choice.py), its validation replays spread over
+        the ranks a candidate each."""
         if not history:
             return None
+        genomes = np.stack([h.genomes for h in history])
+        costs, diverged = np.stack([h.costs for h in history]), np.stack([h.diverged
+                                                                          for h in history])
         v = self.cfg.validation
-        if v.candidates:
-            plans = validation_plans(self.evaluator)
-            pushed = sum(bool(p.push) for p in plans)
-            log.info("validating up to %d of the best candidates: %g s from %d start%s (%d "
-                     "pushed)", v.candidates, v.seconds, len(plans),
-                     "s" if len(plans) > 1 else "", pushed)
-        return choose_gait(self.evaluator, np.stack([h.genomes for h in history]),
-                           np.stack([h.costs for h in history]),
-                           np.stack([h.diverged for h in history]))
+        if not v.candidates:
+            return choose_gait(self.evaluator, genomes, costs, diverged)
+        validation = Validation(self.evaluator)
+        plans = validation.plans
+        log.info("validating up to %d of the best candidates: %g s from %d start%s (%d "
+                 "pushed), %d at a time", v.candidates, v.seconds, len(plans),
+                 "s" if len(plans) > 1 else "", sum(bool(p.push) for p in plans),
+                 self.cluster.size)
+        # a wave (a candidate per rank) against a generation (P / N candidates per rank)
+        learning = sum(p.duration for p in self.evaluator.episodes)
+        work = self.cluster.size * len(plans) * v.seconds / (learning * genomes.shape[1])
+
+        def tallies(wave: NDArray, best: tuple[int, int]) -> NDArray:
+            protocol.request_validation(self.cluster, len(wave), best)
+            return protocol.validate(self.cluster, validation, wave, len(wave), best,
+                                     timeout=self.watchdog(max(1.0, work)))
+
+        return choose_gait(self.evaluator, genomes, costs, diverged, tallies=tallies,
+                           wave=self.cluster.size)
 
     def summary(self, writer: RunWriter, reason: str, gait: GaitChoice | None) -> None:
         best = writer.best

@@ -21,7 +21,7 @@ function of the logged costs and genomes and the config.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,42 +69,77 @@ def validation_plans(evaluator: Evaluator) -> list[EpisodePlan]:
     return plans
 
 
-def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray,
-                diverged: NDArray) -> GaitChoice | None:
+Tallies = Callable[[NDArray, tuple[int, int]], NDArray]
+
+
+class Validation:
+    """A run's validation replays, built once per rank: what a candidate is replayed from
+    and judged by."""
+
+    def __init__(self, evaluator: Evaluator) -> None:
+        cfg, creature = evaluator.cfg, evaluator.creature
+        self.evaluator = evaluator
+        self.sim = build_simulator(cfg, evaluator.model, root_qposadr=creature.root_qposadr,
+                                   standing_height=creature.standing_height, early_stop=True,
+                                   work=False)
+        self.plans = validation_plans(evaluator)
+        self.kicks = evaluator.pushes(self.plans)
+        self.limits = Limits.of(cfg, creature.body_length)
+
+    def tally(self, genome: NDArray, best: tuple[int, int] = (-1, -1)) -> tuple[int, int]:
+        """(passed, held): of genome (D,)'s replays, how many pass the 60 s test's judgement
+        and how many pass all but its speed floor; cut short, with what was counted so far,
+        once it cannot beat `best` (passed, held) compared in that order."""
+        creature = self.evaluator.creature
+        passed = held = 0
+        for left, episode in enumerate(
+                _long_episodes(self.evaluator, self.sim, genome, self.plans, self.kicks),
+                start=1):
+            verdict = judge(episode, body_length=creature.body_length, mass=creature.mass,
+                            limits=self.limits)
+            passed += verdict.passed
+            held += verdict.held
+            to_go = len(self.plans) - left
+            if (passed + to_go, held + to_go) <= best:
+                break
+        return passed, held
+
+    def tallies(self, genomes: NDArray, best: tuple[int, int]) -> NDArray:
+        """(n, 2) float64 [passed, held] of genomes (n, D), each cut against `best`."""
+        return np.array([self.tally(genome, best) for genome in genomes],
+                        dtype=np.float64).reshape(-1, 2)
+
+
+def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray, diverged: NDArray,
+                *, tallies: Tallies | None = None, wave: int = 1) -> GaitChoice | None:
     """The run's gait among its logged candidates: genomes (G, P, D), costs and diverged
-    (G, P); None if every candidate diverged."""
-    cfg, creature = evaluator.cfg, evaluator.creature
-    v = cfg.validation
+    (G, P); None if every candidate diverged. The candidates are replayed `wave` at a time,
+    in order of cost, by tallies(genomes (n, D), best (passed, held) so far) -> (n, 2) [passed,
+    held] (Validation.tallies on this rank by default; the driver spreads a wave over the
+    ranks). Whatever `wave`, the choice is the same: the first to pass every replay, else the
+    first with the most (passed, held); a candidate cut short against the best of earlier
+    waves could not have beaten it."""
+    v = evaluator.cfg.validation
     candidates = ranked(costs, diverged, max(1, v.candidates))
     if not candidates:
         return None
     if v.candidates == 0:
         return GaitChoice(*candidates[0], validated=False, tried=0)
-    sim = build_simulator(cfg, evaluator.model, root_qposadr=creature.root_qposadr,
-                          standing_height=creature.standing_height, early_stop=True,
-                          work=False)
-    plans = validation_plans(evaluator)
-    kicks = evaluator.pushes(plans)
-    limits = Limits.of(cfg, creature.body_length)
+    replays = len(validation_plans(evaluator))
+    tallies = tallies or Validation(evaluator).tallies
     best, chosen = (-1, -1), candidates[0]  # the most (passed, held) so far, and by whom
-    for tried, (g, i) in enumerate(candidates, start=1):
-        passed = held = 0
-        for left, episode in enumerate(
-                _long_episodes(evaluator, sim, genomes[g, i], plans, kicks), start=1):
-            verdict = judge(episode, body_length=creature.body_length, mass=creature.mass,
-                            limits=limits)
-            passed += verdict.passed
-            held += verdict.held
-            to_go = len(plans) - left
-            if (passed + to_go, held + to_go) <= best:  # cannot beat the best so far
-                break
-        if passed == len(plans):
-            return GaitChoice(g, i, validated=True, tried=tried, passed=passed,
-                              replays=len(plans))
-        if (passed, held) > best:
-            best, chosen = (passed, held), (g, i)
+    for first in range(0, len(candidates), wave):
+        group = candidates[first:first + wave]
+        counts = tallies(np.stack([genomes[g, i] for g, i in group]), best)
+        for tried, ((g, i), (passed, held)) in enumerate(zip(group, counts.astype(int)),
+                                                         start=first + 1):
+            if passed == replays:
+                return GaitChoice(g, i, validated=True, tried=tried, passed=replays,
+                                  replays=replays)
+            if (passed, held) > best:
+                best, chosen = (int(passed), int(held)), (g, i)
     return GaitChoice(*chosen, validated=False, tried=len(candidates), passed=best[0],
-                      replays=len(plans))
+                      replays=replays)
 
 
 def _long_episodes(evaluator: Evaluator, sim, genome: NDArray, plans: list[EpisodePlan],

@@ -8,6 +8,9 @@ only module that imports mpi4py). Each message is a broadcast from rank 0:
     request_evaluation(cluster, g, P, c)  ("evaluate", g,   evaluate the chunks of c of the P
                                        P, c)                 genomes of generation g that
                                                              rank 0 hands them
+    request_validation(cluster, n, best)  ("validate", n,   replay the n candidates rank 0
+                                       best)                 hands them, one at a time, and
+                                                             tally them (gait_choice.py)
     end_job(cluster)                ("end_job",)             drop the Evaluator
     shutdown(cluster, code)         ("exit", code)           return code
 """
@@ -23,9 +26,10 @@ from evogen_dist.cluster import Cluster
 from evogen_dist.config import Config
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluation, Evaluator
+from evogen_dist.gait_choice import Validation
 from evogen_dist.stopping import ignore_stop_signals
 
-_JOB, _EVALUATE, _END_JOB, _EXIT = "job", "evaluate", "end_job", "exit"
+_JOB, _EVALUATE, _VALIDATE, _END_JOB, _EXIT = "job", "evaluate", "validate", "end_job", "exit"
 
 
 def announce_job(cluster: Cluster, cfg: Config) -> None:
@@ -39,6 +43,22 @@ def request_evaluation(cluster: Cluster, generation: int, n_candidates: int, chu
     cluster.broadcast((_EVALUATE, generation, n_candidates, chunk))
 
 
+def request_validation(cluster: Cluster, n_candidates: int, best: tuple[int, int]) -> None:
+    """Rank 0: every other rank takes part in the next validation wave (`validate`)."""
+    cluster.broadcast((_VALIDATE, n_candidates, best))
+
+
+def validate(cluster: Cluster, validation: Validation, genomes: NDArray | None,
+             n_candidates: int, best: tuple[int, int], timeout: float | None = None
+             ) -> NDArray | None:
+    """Collective: the (n, 2) [passed, held] tallies of genomes (n, D) (rank 0's), cut
+    against `best`, a candidate per chunk over the ranks; None on the other ranks."""
+    mapped = cluster.map_rows(lambda part: validation.tallies(part, best), genomes,
+                              n_candidates, validation.evaluator.genome_map.size, 2,
+                              timeout=timeout, label="validation")
+    return None if mapped is None else mapped[0]
+
+
 def end_job(cluster: Cluster) -> None:
     cluster.broadcast((_END_JOB,))
 
@@ -47,6 +67,7 @@ def serve(cluster: Cluster) -> int:
     """Other ranks: follow the master's messages until told to exit. Returns the exit code."""
     ignore_stop_signals()
     evaluator: Evaluator | None = None
+    validation: Validation | None = None  # built at the job's first validation wave
     while True:
         message = cluster.broadcast()
         kind = message[0]
@@ -65,10 +86,14 @@ def serve(cluster: Cluster) -> int:
             n_genes = evaluator.genome_map.size if evaluator else 0
             cluster.evaluate(evaluate, None, generation, n_candidates, n_genes,
                              len(evaluator.term_names) if evaluator else 0, chunk=chunk)
+        elif kind == _VALIDATE:
+            _, n_candidates, best = message
+            validation = validation or Validation(evaluator)
+            validate(cluster, validation, None, n_candidates, best)
         elif kind == _END_JOB:
             if evaluator is not None:
                 evaluator.close()
-            evaluator = None
+            evaluator = validation = None
         elif kind == _EXIT:
             return int(message[1])
 

@@ -46,6 +46,21 @@ def test_same_run_on_one_two_and_three_ranks(workdir):
         assert sorted(set(run.rank.ravel().tolist())) == [0, 1, 2]
 
 
+def test_the_validation_spread_over_ranks_chooses_the_same_gait(workdir):
+    """No candidate keeps 100 body lengths/s, so all 6 are replayed (in waves of one per rank)
+    and the fallback's ranking decides; the same at 1, 2 and 3 ranks."""
+    gaits = {}
+    for ranks in (None, 2, 3):
+        path = workdir / f"v{ranks or 1}.h5"
+        proc = run_cli([*TINY, "optimizer.popsize=12", "seed=3", "validation.candidates=6",
+                        "validation.seconds=5", "validation.push_at=2",
+                        "validation.min_speed_bl=100", f"run.path={path}"], ranks=ranks)
+        assert proc.returncode == 0, proc.stderr
+        gaits[ranks] = costs_and_genomes(path)[3]
+    assert not gaits[None].validated and gaits[None].tried == 6
+    assert gaits[2] == gaits[None] and gaits[3] == gaits[None]
+
+
 def test_seeds_differ_and_seed_zero_is_deterministic(workdir):
     runs = []
     for name, seed in (("a", 0), ("b", 0), ("c", 1)):

@@ -116,6 +116,8 @@ def test_the_gait_is_the_cheapest_candidate_that_replays_stable(push_speed, seed
     if floor:  # the floor decides: without it another candidate would be the gait
         held = [h for _, h in scores]
         assert held.index(max(held)) != best
+    # replayed 3 at a time, as 3 ranks do (each cut only against earlier waves): the same
+    assert choose_gait(ev, genomes, costs, diverged, wave=3) == gait
 
 
 def test_the_pushes_act():
