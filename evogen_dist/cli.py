@@ -195,10 +195,23 @@ def _submitit_task(dict_cfg) -> int:
         sys.stderr.flush()
         if session.ending == ABORT_THE_RANKS:
             cluster.abort(code)
-        protocol.shutdown(cluster, code)
+        end(cluster, code)
     if session.ending == LEAVE_THE_FILE_ALONE:
         os._exit(code)
     return code
+
+
+def end(cluster, code: int) -> None:
+    """Master: end the job on every rank with exit code `code`; a rank that does not leave
+    (stopped) is named and the job aborted with the same code, instead of hanging at exit."""
+    from evogen_dist import protocol
+
+    stuck = protocol.shutdown(cluster, code, protocol.LEAVE_WITHIN_S)
+    if stuck:
+        fail(f"rank {stuck[0]} on host {cluster.hosts[stuck[0]]} did not leave the job within "
+             f"{protocol.LEAVE_WITHIN_S:g} s of its end; ending it")
+        sys.stderr.flush()
+        cluster.abort(code)
 
 
 def main() -> None:
@@ -224,7 +237,7 @@ def main() -> None:
         sys.stderr.flush()
         if ending == ABORT_THE_RANKS:
             cluster.abort(code)
-        protocol.shutdown(cluster, code)
+        end(cluster, code)
     if ending == LEAVE_THE_FILE_ALONE:
         os._exit(code)
     sys.exit(code)

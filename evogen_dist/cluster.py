@@ -44,8 +44,8 @@ class RankUnresponsive(RuntimeError):
     """A rank did not answer for the chunks it holds within the master's timeout."""
 
 
-_RESULT, _ERROR, _CONTROL, _POPULATION = 17, 18, 19, 20  # message tags: a chunk's answer; its
-# error; master's control; the genomes
+_RESULT, _ERROR, _CONTROL, _POPULATION, _LEAVING = 17, 18, 19, 20, 21  # message tags: a chunk's
+# answer; its error; master's control; the genomes; a worker leaves the job
 _ASSIGN, _SKIP, _RELEASE = 0, 1, 2  # control: evaluate [lo, hi); skip it; the population is done
 _EVALUATED, _FAILED, _SKIPPED = 0, 1, 2  # what a worker's answer for a chunk says
 _POLL_S = 0.0005  # the master's helper thread polls for answers (MPI's blocking calls spin)
@@ -94,6 +94,24 @@ class Cluster:
 
     def abort(self, code: int) -> None:
         self.comm.Abort(code)
+
+    def leave(self, timeout: float = 0.0) -> list[int]:
+        """Collective, the job's last message: every worker tells the master it leaves. On
+        the master, the ranks that did not within `timeout` s (stopped, say: MPI_Finalize
+        would wait for them for ever); [] elsewhere."""
+        if not self.is_master:
+            self.comm.Send(np.zeros(1), dest=0, tag=_LEAVING)
+            return []
+        buffers = {worker: np.empty(1) for worker in range(1, self.size)}
+        pending = {worker: self.comm.Irecv(buffer, source=worker, tag=_LEAVING)
+                   for worker, buffer in buffers.items()}
+        deadline = time.monotonic() + timeout
+        while pending:
+            pending = {worker: r for worker, r in pending.items() if not r.Test()}
+            if not pending or time.monotonic() > deadline:
+                break
+            time.sleep(0.01)
+        return sorted(pending)  # the job ends by abort then: the receives go with it
 
     # -- populations -------------------------------------------------------------------------
     def evaluate(self, evaluate: Callable[[NDArray], Evaluation], genomes: NDArray | None,

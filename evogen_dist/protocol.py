@@ -12,7 +12,8 @@ only module that imports mpi4py). Each message is a broadcast from rank 0:
                                        best)                 hands them, one at a time, and
                                                              tally them (gait_choice.py)
     end_job(cluster)                ("end_job",)             drop the Evaluator
-    shutdown(cluster, code)         ("exit", code)           return code
+    shutdown(cluster, code)         ("exit", code)           tell rank 0 they leave
+                                                             (Cluster.leave); return code
 """
 
 from __future__ import annotations
@@ -95,6 +96,7 @@ def serve(cluster: Cluster) -> int:
                 evaluator.close()
             evaluator = validation = None
         elif kind == _EXIT:
+            cluster.leave()
             return int(message[1])
 
 
@@ -102,6 +104,11 @@ def _not_ready(genomes: NDArray) -> Evaluation:
     raise RuntimeError("no job set up on this rank")
 
 
-def shutdown(cluster: Cluster, code: int) -> None:
-    """Master: release the other ranks with the job's exit code."""
+LEAVE_WITHIN_S = 30.0  # a rank that has its exit for this long without leaving is stuck
+
+
+def shutdown(cluster: Cluster, code: int, timeout: float) -> list[int]:
+    """Master: release the other ranks with the job's exit code. Returns the ranks that did
+    not leave within `timeout` s (end the job with cluster.abort then)."""
     cluster.broadcast((_EXIT, code))
+    return cluster.leave(timeout)

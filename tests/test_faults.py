@@ -170,19 +170,60 @@ STOPS_BEFORE_THE_GENOMES = textwrap.dedent("""
 """)
 
 
-def test_a_rank_stopped_before_it_takes_the_genomes_is_named_within_the_timeout(tmp_path):
-    script = tmp_path / "stops.py"
-    script.write_text(STOPS_BEFORE_THE_GENOMES)
-    proc = subprocess.Popen([str(BIN / "mpirun"), "-n", "2", sys.executable, str(script)],
+def run_script(path: Path, text: str, *args: str) -> subprocess.CompletedProcess:
+    """Python `text`, written to `path`, under mpirun -n 2 with args; killed, all its ranks,
+    if it has not ended within 120 s (a hang guard, not a timing)."""
+    path.write_text(text)
+    proc = subprocess.Popen([str(BIN / "mpirun"), "-n", "2", sys.executable, str(path), *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     try:
-        out, err = proc.communicate(timeout=120)  # a hang guard, not a timing
+        out, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == 75, err
-    assert "unresponsive: rank 1 on host " in out and "has not answered for 3 s" in out, out
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def test_a_rank_stopped_before_it_takes_the_genomes_is_named_within_the_timeout(tmp_path):
+    proc = run_script(tmp_path / "stops.py", STOPS_BEFORE_THE_GENOMES)
+    assert proc.returncode == 75, proc.stderr
+    assert "unresponsive: rank 1 on host " in proc.stdout, proc.stdout
+    assert "has not answered for 3 s" in proc.stdout, proc.stdout
+
+
+# The real evogen-dist, but rank 1 stops itself when it is told the job ended, before it
+# leaves: MPI_Finalize on rank 0 would wait for it for ever.
+STOPS_AT_THE_END = textwrap.dedent("""
+    import os, signal
+    from mpi4py import MPI
+    from evogen_dist import protocol
+    from evogen_dist.cluster import Cluster
+
+    if MPI.COMM_WORLD.Get_rank() == 1:
+        leave = Cluster.leave
+
+        def stop_then_leave(self, timeout=0.0):
+            os.kill(os.getpid(), signal.SIGSTOP)
+            return leave(self, timeout)
+
+        Cluster.leave = stop_then_leave
+    protocol.LEAVE_WITHIN_S = 3.0
+    from evogen_dist.cli import main
+    main()
+""")
+
+
+def test_a_rank_stopped_at_the_end_of_the_job_is_named_and_the_job_ends(tmp_path):
+    path = tmp_path / "run.h5"
+    proc = run_script(tmp_path / "stops_at_the_end.py", STOPS_AT_THE_END, *BUDGET[:4],
+                      "optimizer.max_generations=3", f"run.path={path}")
+    assert proc.returncode == 0, proc.stderr  # the job's own code: its run finished
+    line = one_error_line(proc)
+    assert line.startswith("evogen-dist: error: rank 1 on host ") and \
+        line.endswith("did not leave the job within 3 s of its end; ending it"), line
+    with open_run(path) as run:
+        assert run.status == "finished" and run.n_generations == 3
 
 
 def test_a_second_job_on_a_live_run_file_is_refused_whatever_overwrite_says(tmp_path):
