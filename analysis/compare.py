@@ -31,6 +31,8 @@ UNSET = "<unset>"  # the value of a key a run's config does not have
 # The config groups with several YAMLs in conf/ (creature=hexapod, sharing=mirrored) and the key
 # that names the YAML chosen; the group's other keys differ between YAMLs by their defaults.
 GROUP_CHOICES = {"creature": "creature.name", "sharing": "sharing.mode"}
+# keys of other groups that a choice sets by default: feedback.law=by_creature
+CHOSEN_BY = {"feedback.law": "creature.name"}
 METRICS = (  # attribute, column title, format
     ("final_cost", "final cost", ".4g"),
     ("distance_m", "distance (m)", ".3f"),
@@ -142,7 +144,8 @@ def grouping_keys(configs: list[dict[str, str]], by: tuple[str, ...] | None) -> 
     - a key of a config group in GROUP_CHOICES whose value follows from the group's choice
       when that choice differs too: creature.kp_scale comparing creature=hexapod (its YAML
       sets 8) with the quadruped (the schema's 4), or sharing.prior comparing sharing=per_joint
-      with mirrored. It stays when it varies within one choice (creature.kp_scale=2 on some
+      with mirrored; also feedback.law, which the creature chooses by default (CHOSEN_BY).
+      It stays when it varies within one choice (creature.kp_scale=2 on some
       quadruped runs); a key set differently for each choice looks like a default and is left
       out (name it in --by).
     """
@@ -161,7 +164,7 @@ def grouping_keys(configs: list[dict[str, str]], by: tuple[str, ...] | None) -> 
 
 def _follows_choice(key: str, differing: list[str], configs: list[dict[str, str]]) -> bool:
     """Whether `key` is a function of its differing group choice over the runs' configs."""
-    choice = GROUP_CHOICES.get(key.split(".", 1)[0])
+    choice = CHOSEN_BY.get(key) or GROUP_CHOICES.get(key.split(".", 1)[0])
     if choice is None or choice == key or choice not in differing:
         return False
     value_of: dict[str, str] = {}

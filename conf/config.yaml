@@ -26,9 +26,10 @@ hydra:
       MuJoCo; CMA-ES learns the signals. Run it on one rank or under mpirun / srun:
         mpirun -n 2 evogen-dist creature=hexapod sharing=mirrored seed=1
       Public overrides: seed, creature, sharing, style (trot, pace, tripod, ...),
-      feedback.law (reflex, open_loop; default by_creature: reflex for the built-ins,
-      open_loop for creature=mjcf), optimizer.popsize, optimizer.max_generations,
-      sim.duration (s per learning episode), run.path (the HDF5 file), resume=PATH.
+      feedback.law (reflex, open_loop; default by_creature: reflex for the quadruped and
+      biped_ball, open_loop for the hexapod and creature=mjcf), optimizer.popsize,
+      optimizer.max_generations, sim.duration (s per learning episode), run.path (the HDF5
+      file), resume=PATH.
     footer: |
       Exit codes: 0 finished, 1 evaluation failed, 2 bad input, 75 interrupted (resumable).
       The composed config, interpolations resolved: evogen-dist --cfg job --resolve

@@ -137,9 +137,10 @@ heading error (rad/rad) and the stride's scaling by the heading error (1/rad).""
 class FeedbackConfig:
     """Closed-loop control beyond the paper (evogen_dist/feedback.py): reflex adds learned
     balance and heading feedback to the servo targets; open_loop is the paper's. The default,
-    by_creature, is whichever passes more of the robustness test there (README "Open and
-    closed loop"): reflex for the built-in creatures, open_loop for creature=mjcf; a typed
-    Config (and so every run file) holds the law it resolved to."""
+    by_creature, is whichever passed more of the robustness test for that creature (README
+    "Open and closed loop"; open_loop on a tie): reflex for REFLEX_CREATURES, open_loop for
+    the hexapod and creature=mjcf; a typed Config (and so every run file) holds the law it
+    resolved to."""
 
     law: FeedbackLaw = FeedbackLaw.by_creature
     gains: List[str] = field(default_factory=lambda: list(GAIN_KINDS))  # learned; others 0
@@ -375,11 +376,21 @@ def to_typed(dict_cfg: Any) -> Config:
     return check(_resolved(typed))  # type: ignore[arg-type]
 
 
+# feedback.law=by_creature resolves to reflex for these. Robustness replays passing (README
+# "Open and closed loop"): quadruped 69/72 reflex against 49/72 open loop (seeds 7 to 9),
+# biped_ball 45/48 against 38/48 (seeds 7 and 9). The hexapod ties at 48/48 (seeds 7 and 9),
+# where the reflex law is slower and costs about 4x the energy (and at seed 0 keeps 1 body
+# length/s in neither sharing mode), so it stays open loop; so do MJCF files (tests/data:
+# 27/36 against 35/36).
+REFLEX_CREATURES = ("quadruped", "biped_ball")
+
+
 def _resolved(cfg: Config) -> Config:
-    """cfg with feedback.law=by_creature resolved: open_loop for an MJCF file, else reflex."""
+    """cfg with feedback.law=by_creature resolved: reflex for REFLEX_CREATURES, else
+    open_loop."""
     if cfg.feedback.law == FeedbackLaw.by_creature:
-        cfg.feedback.law = (FeedbackLaw.open_loop if cfg.creature.name == "mjcf"
-                            else FeedbackLaw.reflex)
+        cfg.feedback.law = (FeedbackLaw.reflex if cfg.creature.name in REFLEX_CREATURES
+                            else FeedbackLaw.open_loop)
     return cfg
 
 

@@ -309,16 +309,20 @@ def test_the_gait_record_holds_the_law(reflex_run):
 
 
 def test_the_default_law_by_creature_and_in_configs_logged_before_it():
-    """The default law is reflex for a built-in creature, open loop for an MJCF file, and the
-    typed config holds the law it resolved to; a run file whose logged config has no
-    `feedback` (an earlier version's) is read as what it ran: open loop."""
+    """The default law is reflex for the quadruped and the biped, open loop for the hexapod
+    and an MJCF file, and the typed config holds the law it resolved to; a run file whose
+    logged config has no `feedback` (an earlier version's) is read as what it ran: open
+    loop."""
     from omegaconf import OmegaConf
 
     from evogen_dist.config import FeedbackLaw, from_yaml, to_yaml
 
     mjcf = compose_config("creature=mjcf", f"creature.path={DATA / 'robot_dog.xml'}")
     assert mjcf.feedback.law == FeedbackLaw.open_loop
-    assert compose_config("creature=hexapod").feedback.law == FeedbackLaw.reflex
+    assert compose_config("creature=hexapod").feedback.law == FeedbackLaw.open_loop
+    assert compose_config("creature=biped_ball").feedback.law == FeedbackLaw.reflex
+    assert compose_config("creature=hexapod", "feedback.law=reflex").feedback.law == \
+        FeedbackLaw.reflex
     assert compose_config("feedback.law=open_loop").feedback.law == FeedbackLaw.open_loop
     cfg = compose_config()
     assert cfg.feedback.law == FeedbackLaw.reflex

@@ -245,6 +245,12 @@ def test_grouping_keys_keep_a_key_varied_within_one_choice():
     other_group = [{**c, "optimizer.popsize": str(12 * (k + 1))}
                    for k, c in enumerate(configs[::2])]
     assert grouping_keys(other_group, None) == ("creature.name", "optimizer.popsize")
+    # feedback.law follows the creature by default (by_creature), unless one creature varies it
+    laws = [{"creature.name": "quadruped", "feedback.law": "reflex"},
+            {"creature.name": "hexapod", "feedback.law": "open_loop"}]
+    assert grouping_keys(laws, None) == ("creature.name",)
+    assert grouping_keys([*laws, {"creature.name": "quadruped", "feedback.law": "open_loop"}],
+                         None) == ("creature.name", "feedback.law")
 
 
 # -- the signal map's symmetry ---------------------------------------------------------------
