@@ -23,8 +23,8 @@ from evogen_dist import signals
 from evogen_dist.config import Config, SignalConfig
 from evogen_dist.evaluate import build_simulator
 from evogen_dist.feedback import Reflex, padded_steps, run_closed_loop
-from evogen_dist.judge import Limits, judge
-from evogen_dist.rollout import Episode, yaw
+from evogen_dist.judge import STEER_TOLERANCE_DEG, STEER_WITHIN_S, Limits, judge, steering
+from evogen_dist.rollout import Episode
 from evogen_dist.runlog import Run
 
 from evogen_dist.analysis.body import Body, body_of, genome_map
@@ -182,39 +182,6 @@ class GaitReport:
                 "passed": self.passed}
 
 
-STEER_TOLERANCE_DEG = 10.0  # a commanded heading is reached within this ...
-STEER_WITHIN_S = 10.0  # ... this long after the command, and held to within it after
-
-
-def steering(rep: Replay, schedule: tuple[tuple[float, float], ...]) -> list[dict]:
-    """Per command (t s, psi rad) of a replay under that schedule: when the gait's heading
-    came within STEER_TOLERANCE_DEG of psi, and the largest error after that until the next
-    command or the end (degrees). The gait's heading is the root's yaw change from the start
-    averaged over the last gait period (a trailing mean): the twist within a stride is not a
-    change of course."""
-    root = 1 + rep.body.root_qposadr
-    turned = np.unwrap(yaw(rep.states[:, root + 3:root + 7]))
-    turned -= turned[0]
-    window = max(1, round(rep.period_s / rep.timestep))
-    sums = np.concatenate([[0.0], np.cumsum(turned)])
-    count = np.minimum(np.arange(1, len(turned) + 1), window)
-    turned = (sums[1:] - sums[np.arange(1, len(turned) + 1) - count]) / count
-    t = np.arange(len(turned)) * rep.timestep
-    out = []
-    for k, (at, psi) in enumerate(schedule):
-        until = schedule[k + 1][0] if k + 1 < len(schedule) else math.inf
-        window = (t >= at) & (t < until)
-        error = np.degrees(np.abs(turned - psi))
-        inside = np.flatnonzero(window & (error <= STEER_TOLERANCE_DEG))
-        reached = float(t[inside[0]]) if inside.size else None
-        held = (float(error[(t >= reached) & window].max()) if reached is not None else None)
-        ok = (reached is not None and reached - at <= STEER_WITHIN_S
-              and held <= STEER_TOLERANCE_DEG)
-        out.append({"command_deg": math.degrees(psi), "at_s": at, "reached_at_s": reached,
-                    "largest_error_after_deg": held, "passed": bool(ok)})
-    return out
-
-
 def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
              limits: dict | None = None, early_stop: bool | None = None,
              progress: bool = True, schedule: tuple[tuple[float, float], ...] = ()
@@ -232,7 +199,8 @@ def run_test(run: Run, cand: Candidate, *, seconds: float | None = None,
     verdict = judge(ep, body_length=body.body_length, mass=body.mass, limits=limits)
     checks, steer = verdict.checks, []
     if schedule:
-        steer = steering(rep, schedule)
+        steer = steering(rep.states, body.root_qposadr, rep.timestep, rep.period_s,
+                         schedule)
         checks = {"no divergence": checks["no divergence"], "no fall": checks["no fall"],
                   **{f"steer to {c['command_deg']:+.0f} deg at {c['at_s']:g} s": c["passed"]
                      for c in steer}}

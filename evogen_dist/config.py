@@ -274,6 +274,11 @@ class ValidationConfig:
     max_yaw_deg: float = 45.0  # largest |heading change|, degrees
     # body lengths/s the test and the gait choice ask for (a run asked for a speed: 90 % of it)
     min_speed_bl: float = 1.0
+    # feedback.law=reflex: the gait must also steer. Two more replays from the nominal start,
+    # commanded to turn by +steer_deg (left) and -steer_deg at steer_at s, each reached and
+    # held as `evogen-analyze test --heading` judges it (judge.steering). 0: not asked.
+    steer_deg: float = 0.0
+    steer_at: float = 20.0  # s
 
 
 @dataclass

@@ -164,6 +164,12 @@ def check(cfg: Config) -> Config:
                           f"sim.perturbation_seed ({v.seed}), whose starts the run learns on")
     _positive("validation.push_speed", v.push_speed, allow_zero=True)
     _positive("validation.push_at", v.push_at)
+    if not (math.isfinite(v.steer_deg) and 0 <= v.steer_deg <= 180):
+        raise ConfigError(f"validation.steer_deg: expected degrees in [0, 180] (0: no steering "
+                          f"replays), got {v.steer_deg!r}")
+    if v.steer_deg and not 0 <= v.steer_at < v.seconds:
+        raise ConfigError(f"validation.steer_at: expected a time in [0, validation.seconds = "
+                          f"{v.seconds:g}) s, got {v.steer_at!r}")
     _positive("cluster.watchdog_floor", cfg.cluster.watchdog_floor)
     _positive("cluster.watchdog_factor", cfg.cluster.watchdog_factor)
     if not cfg.run.path:

@@ -232,13 +232,16 @@ class Master:
             return choose_gait(self.evaluator, genomes, costs, diverged)
         validation = Validation(self.evaluator)
         plans = validation.plans
+        steer = (f", and turns of +-{v.steer_deg:g} deg at {v.steer_at:g} s"
+                 if validation.schedules else "")
         log.info("validating up to %d of the best candidates: %g s from %d start%s (%d "
-                 "pushed), %d at a time", v.candidates, v.seconds, len(plans),
-                 "s" if len(plans) > 1 else "", sum(bool(p.push) for p in plans),
+                 "pushed)%s, %d at a time", v.candidates, v.seconds, len(plans),
+                 "s" if len(plans) > 1 else "", sum(bool(p.push) for p in plans), steer,
                  self.cluster.size)
         # a wave (a candidate per rank) against a generation (P / N candidates per rank)
         learning = sum(p.duration for p in self.evaluator.episodes)
-        work = self.cluster.size * len(plans) * v.seconds / (learning * genomes.shape[1])
+        work = (self.cluster.size * validation.replays * v.seconds
+                / (learning * genomes.shape[1]))
 
         def tallies(wave: NDArray, best: tuple[int, int]) -> NDArray:
             protocol.request_validation(self.cluster, len(wave), best)
@@ -258,10 +261,11 @@ class Master:
         log.info("finished (%s): best cost %.4f = %s, at generation %d, candidate %d", reason,
                  best.cost, terms, best.generation, best.index)
         v = self.cfg.validation
+        steers = " and steers" if v.steer_deg and self.evaluator.reflex is not None else ""
         if gait.validated:
             log.info("gait: generation %d, candidate %d: the cheapest that stays up, straight "
-                     "and at speed for %g s (%d tried in order of cost)", gait.generation,
-                     gait.index, v.seconds, gait.tried)
+                     "and at speed for %g s%s (%d tried in order of cost)", gait.generation,
+                     gait.index, v.seconds, steers, gait.tried)
         elif v.candidates:
             log.info("gait: generation %d, candidate %d: none of the %d best candidates "
                      "stayed up, straight and at speed for %g s from every start; this one "

@@ -15,20 +15,25 @@ keeps `validation.min_speed_bl` (or 90 % of the speed asked for), drifts at most
 `max_drift_ratio` of its distance sideways and turns at most `max_yaw_deg`. If none does, the
 gait is the one that passed from the most starts; among those, the one that held (the test
 but its speed) from the most, then the lower cost; not validated. The learning episodes' 4 s
-cannot see a gait that starts fast and settles slow, so the floor is checked here. A pure
-function of the logged costs and genomes and the config.
+cannot see a gait that starts fast and settles slow, so the floor is checked here. Under
+feedback.law=reflex with `validation.steer_deg`, two more replays from the nominal start are
+commanded to turn by +-steer_deg at `steer_at` s, and pass when each turn is reached and held
+(judge.steering, as `evogen-analyze test --heading` judges it). A pure function of the logged
+costs and genomes and the config.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from evogen_dist import signals
 from evogen_dist.evaluate import EpisodePlan, Evaluator, build_simulator, random_starts
-from evogen_dist.judge import Limits, judge
+from evogen_dist.judge import Limits, judge, steering
 
 
 @dataclass(frozen=True)
@@ -69,6 +74,21 @@ def validation_plans(evaluator: Evaluator) -> list[EpisodePlan]:
     return plans
 
 
+def steer_schedules(evaluator: Evaluator) -> list[tuple[tuple[float, float], ...]]:
+    """The steering replays' commanded headings ((t s, psi rad),): +validation.steer_deg and
+    then -steer_deg at steer_at, under the reflex law with steer_deg > 0; else none."""
+    v = evaluator.cfg.validation
+    if evaluator.reflex is None or not v.steer_deg:
+        return []
+    turn = math.radians(v.steer_deg)
+    return [((v.steer_at, turn),), ((v.steer_at, -turn),)]
+
+
+def replay_count(evaluator: Evaluator) -> int:
+    """Validation replays per candidate: the starts' and the steering ones."""
+    return len(validation_plans(evaluator)) + len(steer_schedules(evaluator))
+
+
 Tallies = Callable[[NDArray, tuple[int, int]], NDArray]
 
 
@@ -85,24 +105,45 @@ class Validation:
         self.plans = validation_plans(evaluator)
         self.kicks = evaluator.pushes(self.plans)
         self.limits = Limits.of(cfg, creature.body_length)
+        self.schedules = steer_schedules(evaluator)
+        self.replays = len(self.plans) + len(self.schedules)
 
     def tally(self, genome: NDArray, best: tuple[int, int] = (-1, -1)) -> tuple[int, int]:
         """(passed, held): of genome (D,)'s replays, how many pass the 60 s test's judgement
-        and how many pass all but its speed floor; cut short, with what was counted so far,
-        once it cannot beat `best` (passed, held) compared in that order."""
-        creature = self.evaluator.creature
+        (a steering replay: its turn's) and how many pass all but its speed floor; cut short,
+        with what was counted so far, once it cannot beat `best` (passed, held) compared in
+        that order."""
         passed = held = 0
-        for left, episode in enumerate(
-                _long_episodes(self.evaluator, self.sim, genome, self.plans, self.kicks),
-                start=1):
-            verdict = judge(episode, body_length=creature.body_length, mass=creature.mass,
-                            limits=self.limits)
-            passed += verdict.passed
-            held += verdict.held
-            to_go = len(self.plans) - left
+        for left, (passes, holds) in enumerate(self._verdicts(genome), start=1):
+            passed += passes
+            held += holds
+            to_go = self.replays - left
             if (passed + to_go, held + to_go) <= best:
                 break
         return passed, held
+
+    def _verdicts(self, genome: NDArray) -> Iterable[tuple[bool, bool]]:
+        """(passed, held) of each of genome (D,)'s replays, in order, as they are asked for."""
+        creature = self.evaluator.creature
+        for episode in _long_episodes(self.evaluator, self.sim, genome, self.plans, self.kicks):
+            verdict = judge(episode, body_length=creature.body_length, mass=creature.mass,
+                            limits=self.limits)
+            yield verdict.passed, verdict.held
+        if not self.schedules:
+            return
+        start = self.evaluator.episodes[0].initial_state  # the nominal start
+        plan = EpisodePlan(self.plans[0].n_steps, self.plans[0].duration, start)
+        states = np.empty((len(self.schedules), plan.n_steps + 1, self.sim.nstate))
+        states[:, 0] = start
+        episodes = self.evaluator.closed_loop(self.sim, genome[None], [plan] * 2,
+                                              schedules=self.schedules, states=states[:, 1:])[0]
+        period = float(signals.gait_period(self.evaluator.signal_params(genome)))
+        for episode, replay, schedule in zip(episodes, states, self.schedules):
+            done = round(episode.simulated / self.evaluator.model.opt.timestep)
+            turns = steering(replay[:done + 1], creature.root_qposadr,
+                             self.evaluator.model.opt.timestep, period, schedule)
+            ok = not (episode.fell or episode.diverged) and all(c["passed"] for c in turns)
+            yield ok, ok
 
     def tallies(self, genomes: NDArray, best: tuple[int, int]) -> NDArray:
         """(n, 2) float64 [passed, held] of genomes (n, D), each cut against `best`."""
@@ -125,7 +166,7 @@ def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray, diverged
         return None
     if v.candidates == 0:
         return GaitChoice(*candidates[0], validated=False, tried=0)
-    replays = len(validation_plans(evaluator))
+    replays = replay_count(evaluator)
     tallies = tallies or Validation(evaluator).tallies
     best, chosen = (-1, -1), candidates[0]  # the most (passed, held) so far, and by whom
     for first in range(0, len(candidates), wave):

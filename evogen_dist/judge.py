@@ -5,6 +5,9 @@ A replay passes when it stays finite, never falls (unless allowed), moves forwar
 `min_speed_bl` body lengths per second, drifts sideways at most `max_drift_ratio` of its
 forward distance and turns at most `max_yaw_deg` from its start heading. The limits' defaults
 live in config.ValidationConfig; a run asked for a speed is held to its own (speed_floor_bl).
+
+A steering replay (feedback.law=reflex, a commanded heading over time) is judged by `steering`
+instead: each command reached within STEER_WITHIN_S and held within STEER_TOLERANCE_DEG.
 """
 
 from __future__ import annotations
@@ -12,9 +15,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import NDArray
+
 from evogen_dist.config import Config
 from evogen_dist.cost import GRAVITY, target_speed
-from evogen_dist.rollout import Episode
+from evogen_dist.rollout import Episode, yaw
 
 ON_TARGET = 0.1  # a gait asked for a speed goes at least (1 - ON_TARGET) of it
 
@@ -88,3 +94,39 @@ def judge(episode: Episode, *, body_length: float, mass: float, limits: Limits) 
     if limits.max_cot is not None:
         checks["cost of transport"] = cot is not None and cot <= limits.max_cot
     return Judgement(speed, speed / body_length, drift_ratio, max_yaw, cot, checks)
+
+
+STEER_TOLERANCE_DEG = 10.0  # a commanded heading is reached within this ...
+STEER_WITHIN_S = 10.0  # ... this long after the command, and held to within it after
+
+
+def steering(states: NDArray, root_qposadr: int, timestep: float, period_s: float,
+             schedule: tuple[tuple[float, float], ...]) -> list[dict]:
+    """Per command (t s, psi rad) of a replay under that schedule: when the gait's heading
+    came within STEER_TOLERANCE_DEG of psi, and the largest error after that until the next
+    command or the end (degrees). states: (S + 1, nstate) the start state, then after each
+    step of timestep s (column 0 time, then qpos: the free root's at root_qposadr). The
+    gait's heading is the root's yaw change from the start averaged over the last gait
+    period of period_s (a trailing mean): the twist within a stride is not a change of
+    course."""
+    root = 1 + root_qposadr
+    turned = np.unwrap(yaw(states[:, root + 3:root + 7]))
+    turned -= turned[0]
+    window = max(1, round(period_s / timestep))
+    sums = np.concatenate([[0.0], np.cumsum(turned)])
+    count = np.minimum(np.arange(1, len(turned) + 1), window)
+    turned = (sums[1:] - sums[np.arange(1, len(turned) + 1) - count]) / count
+    t = np.arange(len(turned)) * timestep
+    out = []
+    for k, (at, psi) in enumerate(schedule):
+        until = schedule[k + 1][0] if k + 1 < len(schedule) else math.inf
+        window = (t >= at) & (t < until)
+        error = np.degrees(np.abs(turned - psi))
+        inside = np.flatnonzero(window & (error <= STEER_TOLERANCE_DEG))
+        reached = float(t[inside[0]]) if inside.size else None
+        held = (float(error[(t >= reached) & window].max()) if reached is not None else None)
+        ok = (reached is not None and reached - at <= STEER_WITHIN_S
+              and held <= STEER_TOLERANCE_DEG)
+        out.append({"command_deg": math.degrees(psi), "at_s": at, "reached_at_s": reached,
+                    "largest_error_after_deg": held, "passed": bool(ok)})
+    return out

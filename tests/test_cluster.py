@@ -187,6 +187,8 @@ def test_kill_minus_nine_of_a_rank_ends_the_job(workdir):
     ("validation.candidates=-1", "validation.candidates"),
     ("validation.seconds=0", "validation.seconds"),
     ("validation.seed=1", "validation.seed"),  # sim.perturbation_seed's
+    ("validation.steer_deg=270", "validation.steer_deg"),
+    ("validation.steer_deg=90 validation.steer_at=60", "validation.steer_at"),
     ("cost.target_speed=1 cost.target_speed_bl=2", "cost.target_speed_bl"),
 ])
 @pytest.mark.parametrize("ranks", [None, 2])

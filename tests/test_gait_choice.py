@@ -154,3 +154,45 @@ def test_without_perturbed_starts_the_nominal_start_is_replayed():
     validated = scores[best][0] == 1
     assert gait == GaitChoice(*order[best], validated, best + 1 if validated else 3,
                               scores[best][0], 1)
+
+
+def test_the_steering_replays_turn_each_way_from_the_nominal_start():
+    """Under the reflex law with validation.steer_deg, each candidate has 2 more replays: from
+    the nominal start, commanded +steer_deg and then -steer_deg at steer_at, passed when the
+    turn is reached and held (judge.steering); here replayed one at a time, apart from the
+    batch of 2 that gait_choice.py steps. The hexapod, whose random gaits stay up."""
+    from evogen_dist.feedback import run_closed_loop
+    from evogen_dist.gait_choice import Validation
+    from evogen_dist.judge import steering
+
+    def validation(*steer):
+        cfg = compose_config("creature=hexapod", "sharing=mirrored", "validation.seconds=4",
+                             *(f"validation.{k}={v}" for k, v in LAX.items()),
+                             "feedback.law=reflex", "validation.starts=0", *steer)
+        return Validation(Evaluator(cfg, build_creature(cfg.creature,
+                                                        timestep=cfg.sim.timestep)))
+
+    plain, steered = validation(), validation("validation.steer_deg=20", "validation.steer_at=1")
+    assert steered.replays == plain.replays + 2
+    ev = steered.evaluator
+    genomes, _, _ = logged_run(ev, seed=5, shape=(1, 6))
+    dt, start, n = ev.model.opt.timestep, ev.episodes[0].initial_state, steered.plans[0].n_steps
+    counts = []
+    for genome in genomes[0]:
+        period = float(signals.gait_period(ev.signal_params(genome[None]))[0])
+        turned = 0
+        for psi in (math.radians(20), -math.radians(20)):
+            states = np.empty((1, n + 1, steered.sim.nstate))
+            states[0, 0] = start
+            (episode,), = run_closed_loop(
+                steered.sim, ev.reflex, ev.signal_values(genome[None], n),
+                ev.genome_map.to_gains(genome[None]), start[None], np.array([n]),
+                np.zeros(1), schedules=[((1.0, psi),)], states=states[:, 1:])
+            done = round(episode.simulated / dt)
+            (verdict,) = steering(states[0, :done + 1], ev.creature.root_qposadr, dt, period,
+                                  ((1.0, psi),))
+            turned += verdict["passed"] and not episode.fell
+        without = plain.tally(genome)
+        assert steered.tally(genome) == (without[0] + turned, without[1] + turned)
+        counts.append(turned)
+    assert len(set(counts)) > 1, "every candidate turns alike: the test would not tell"

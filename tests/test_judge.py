@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from conftest import compose_config
@@ -88,3 +89,45 @@ def test_falls_allowed_and_cost_of_transport():
     strict = Limits(**{**vars(base), "max_cot": 0.1})
     assert verdict(strict).checks["cost of transport"] is False
     assert verdict(Limits(**{**vars(base), "max_cot": 1.0})).passed
+
+
+# -- steering ---------------------------------------------------------------------------------
+
+DT, PERIOD = 0.01, 0.5  # s
+
+
+def states_of(yaw_deg):
+    """(S + 1, nstate) states of a free root at qpos 0..6 whose yaw follows yaw_deg (S + 1,)."""
+    half = np.radians(np.asarray(yaw_deg, dtype=float)) / 2
+    states = np.zeros((len(half), 1 + 7))
+    states[:, 0] = np.arange(len(half)) * DT
+    states[:, 4], states[:, 7] = np.cos(half), np.sin(half)  # w, z of the root's quaternion
+    return states
+
+
+def turn(t, *, at=2.0, to=90.0, rate=20.0, swing=0.0, wobble=0.0, wobble_period=4.0):
+    """Degrees: a turn towards `to` at `rate` deg/s from `at` s, a stride's swing of amplitude
+    `swing` (period PERIOD) and a slow wobble about the course of amplitude `wobble`."""
+    course = np.clip((t - at) * rate, 0.0, to) + wobble * np.sin(2 * np.pi * t / wobble_period) \
+        * (t > at + to / rate)
+    return course + swing * np.sin(2 * np.pi * t / PERIOD)
+
+
+@pytest.mark.parametrize("changes, reached, passed", [
+    ({}, 2.0 + 80 / 20, True),  # reached 10 deg short of 90, after 4 s; then settles
+    ({"swing": 25.0}, None, True),  # the twist within a stride is not a change of course
+    ({"wobble": 15.0}, 2.0 + 80 / 20, False),  # swings 15 deg about the course
+    ({"to": 70.0}, None, False),  # never within 10 deg
+    ({"rate": 7.0}, 2.0 + 80 / 7, False),  # reached after 11.4 s: too late
+])
+def test_a_turn_is_reached_within_10_s_and_held_within_10_deg(changes, reached, passed):
+    from evogen_dist.judge import steering
+
+    t = np.arange(0.0, 30.0 + DT / 2, DT)
+    (verdict_,) = steering(states_of(turn(t, **changes)), 0, DT, PERIOD,
+                           ((2.0, math.radians(90.0)),))
+    assert verdict_["passed"] == passed
+    if reached is not None:
+        assert verdict_["reached_at_s"] == pytest.approx(reached, abs=PERIOD)
+    if passed:
+        assert verdict_["largest_error_after_deg"] <= 10.0
