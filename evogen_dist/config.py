@@ -278,7 +278,7 @@ class ValidationConfig:
     # commanded to turn by +steer_deg (left) and -steer_deg at steer_at s, each reached and
     # held as `evogen-analyze test --heading` judges it (judge.steering). 0: not asked.
     steer_deg: float = 0.0
-    steer_at: float = 20.0  # s
+    steer_at: Optional[float] = None  # s; None: a third of `seconds` (20 s of 60)
 
 
 @dataclass

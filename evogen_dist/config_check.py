@@ -167,9 +167,9 @@ def check(cfg: Config) -> Config:
     if not (math.isfinite(v.steer_deg) and 0 <= v.steer_deg <= 180):
         raise ConfigError(f"validation.steer_deg: expected degrees in [0, 180] (0: no steering "
                           f"replays), got {v.steer_deg!r}")
-    if v.steer_deg and not 0 <= v.steer_at < v.seconds:
+    if v.steer_at is not None and not 0 <= v.steer_at < v.seconds:
         raise ConfigError(f"validation.steer_at: expected a time in [0, validation.seconds = "
-                          f"{v.seconds:g}) s, got {v.steer_at!r}")
+                          f"{v.seconds:g}) s, or null (a third of it), got {v.steer_at!r}")
     _positive("cluster.watchdog_floor", cfg.cluster.watchdog_floor)
     _positive("cluster.watchdog_factor", cfg.cluster.watchdog_factor)
     if not cfg.run.path:

@@ -35,7 +35,7 @@ from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered, RankUnrespo
 from evogen_dist.config import Config
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluator
-from evogen_dist.gait_choice import GaitChoice, Validation, choose_gait
+from evogen_dist.gait_choice import GaitChoice, Validation, choose_gait, steer_time
 from evogen_dist.progress import Progress, describe_legs
 from evogen_dist.resume import check_replayed, check_resumable
 from evogen_dist.runlog import (
@@ -232,7 +232,7 @@ class Master:
             return choose_gait(self.evaluator, genomes, costs, diverged)
         validation = Validation(self.evaluator)
         plans = validation.plans
-        steer = (f", and turns of +-{v.steer_deg:g} deg at {v.steer_at:g} s"
+        steer = (f", and turns of +-{v.steer_deg:g} deg at {steer_time(v):g} s"
                  if validation.schedules else "")
         log.info("validating up to %d of the best candidates: %g s from %d start%s (%d "
                  "pushed)%s, %d at a time", v.candidates, v.seconds, len(plans),

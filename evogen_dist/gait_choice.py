@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist import signals
+from evogen_dist.config import ValidationConfig
 from evogen_dist.evaluate import EpisodePlan, Evaluator, build_simulator, random_starts
 from evogen_dist.judge import Limits, judge, steering
 
@@ -76,12 +77,18 @@ def validation_plans(evaluator: Evaluator) -> list[EpisodePlan]:
 
 def steer_schedules(evaluator: Evaluator) -> list[tuple[tuple[float, float], ...]]:
     """The steering replays' commanded headings ((t s, psi rad),): +validation.steer_deg and
-    then -steer_deg at steer_at, under the reflex law with steer_deg > 0; else none."""
+    then -steer_deg at steer_at (a third of validation.seconds if unset), under the reflex law
+    with steer_deg > 0; else none."""
     v = evaluator.cfg.validation
     if evaluator.reflex is None or not v.steer_deg:
         return []
-    turn = math.radians(v.steer_deg)
-    return [((v.steer_at, turn),), ((v.steer_at, -turn),)]
+    at, turn = steer_time(v), math.radians(v.steer_deg)
+    return [((at, turn),), ((at, -turn),)]
+
+
+def steer_time(v: ValidationConfig) -> float:
+    """s, when the steering replays are commanded to turn."""
+    return v.seconds / 3 if v.steer_at is None else v.steer_at
 
 
 def replay_count(evaluator: Evaluator) -> int:

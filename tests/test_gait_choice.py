@@ -165,14 +165,16 @@ def test_the_steering_replays_turn_each_way_from_the_nominal_start():
     from evogen_dist.gait_choice import Validation
     from evogen_dist.judge import steering
 
-    def validation(*steer):
-        cfg = compose_config("creature=hexapod", "sharing=mirrored", "validation.seconds=4",
+    def validation(*steer, seconds=4):
+        cfg = compose_config("creature=hexapod", "sharing=mirrored",
+                             f"validation.seconds={seconds}",
                              *(f"validation.{k}={v}" for k, v in LAX.items()),
                              "feedback.law=reflex", "validation.starts=0", *steer)
         return Validation(Evaluator(cfg, build_creature(cfg.creature,
                                                         timestep=cfg.sim.timestep)))
 
-    plain, steered = validation(), validation("validation.steer_deg=20", "validation.steer_at=1")
+    steer = ("validation.steer_deg=20", "validation.steer_at=1")
+    plain, steered = validation(), validation(*steer)
     assert steered.replays == plain.replays + 2
     ev = steered.evaluator
     genomes, _, _ = logged_run(ev, seed=5, shape=(1, 6))
