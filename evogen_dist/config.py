@@ -276,8 +276,11 @@ class ValidationConfig:
     min_speed_bl: float = 1.0
     # feedback.law=reflex: the gait must also steer. Two more replays from the nominal start,
     # commanded to turn by +steer_deg (left) and -steer_deg at steer_at s, each reached and
-    # held as `evogen-analyze test --heading` judges it (judge.steering). 0: not asked.
-    steer_deg: float = 0.0
+    # held as `evogen-analyze test --heading` judges it (judge.steering). 0: not asked (as
+    # before 2026-12-18). 90: re-choosing seeds 7-9's reflex runs with it, their gaits held a
+    # 90-degree turn left in 12 of 14 and right in 13 (6 and 5 before), README "Steering in
+    # the gait choice".
+    steer_deg: float = 90.0
     steer_at: Optional[float] = None  # s; None: a third of `seconds` (20 s of 60)
 
 
@@ -408,7 +411,7 @@ def to_yaml(cfg: Config) -> str:
 
 # Defaults that changed: a logged config without the key (from a version before it existed)
 # ran with this value, not today's default.
-FORMER_DEFAULTS = {"feedback.law": FeedbackLaw.open_loop.name}
+FORMER_DEFAULTS = {"feedback.law": FeedbackLaw.open_loop.name, "validation.steer_deg": 0.0}
 
 
 def from_yaml(text: str) -> Config:

@@ -330,4 +330,8 @@ def test_the_default_law_by_creature_and_in_configs_logged_before_it():
     logged = OmegaConf.to_container(OmegaConf.create(to_yaml(cfg)))
     del logged["feedback"]
     assert from_yaml(OmegaConf.to_yaml(logged)).feedback.law == FeedbackLaw.open_loop
+    # the gait choice asks for turns since validation.steer_deg existed, not before it
+    assert cfg.validation.steer_deg == 90.0
+    del logged["validation"]["steer_deg"]
+    assert from_yaml(OmegaConf.to_yaml(logged)).validation.steer_deg == 0.0
     assert from_yaml(to_yaml(cfg)).feedback.law == FeedbackLaw.reflex
