@@ -387,8 +387,8 @@ def to_typed(dict_cfg: Any) -> Config:
 # feedback.law=by_creature resolves to reflex for these. Robustness replays passing (README
 # "Open and closed loop"): quadruped 69/72 reflex against 49/72 open loop (seeds 7 to 9),
 # biped_ball 45/48 against 38/48 (seeds 7 and 9). The hexapod ties at 48/48 (seeds 7 and 9),
-# where the reflex law is slower and costs about 4x the energy (and at seed 0 keeps 1 body
-# length/s in neither sharing mode), so it stays open loop; so do MJCF files (tests/data:
+# where the reflex law costs 2-5x the energy, is slower when mirrored (and at seed 0 keeps
+# 1 body length/s in neither sharing mode), so it stays open loop; so do MJCF files (tests/data:
 # 27/36 against 35/36).
 REFLEX_CREATURES = ("quadruped", "biped_ball")
 
