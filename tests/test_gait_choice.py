@@ -174,7 +174,7 @@ def test_the_steering_replays_turn_each_way_from_the_nominal_start():
                                                         timestep=cfg.sim.timestep)))
 
     steer = ("validation.steer_deg=20", "validation.steer_at=1")
-    plain, steered = validation(), validation(*steer)
+    plain, steered = validation("validation.steer_deg=0"), validation(*steer)
     assert steered.replays == plain.replays + 2
     ev = steered.evaluator
     genomes, _, _ = logged_run(ev, seed=5, shape=(1, 6))
