@@ -142,7 +142,8 @@ class Validation:
         plan = EpisodePlan(self.plans[0].n_steps, self.plans[0].duration, start)
         states = np.empty((len(self.schedules), plan.n_steps + 1, self.sim.nstate))
         states[:, 0] = start
-        episodes = self.evaluator.closed_loop(self.sim, genome[None], [plan] * 2,
+        episodes = self.evaluator.closed_loop(self.sim, genome[None],
+                                              [plan] * len(self.schedules),
                                               schedules=self.schedules, states=states[:, 1:])[0]
         period = float(signals.gait_period(self.evaluator.signal_params(genome)))
         for episode, replay, schedule in zip(episodes, states, self.schedules):
