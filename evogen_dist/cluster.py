@@ -49,6 +49,7 @@ _RESULT, _ERROR, _CONTROL, _POPULATION, _LEAVING = 17, 18, 19, 20, 21  # message
 _ASSIGN, _SKIP, _RELEASE = 0, 1, 2  # control: evaluate [lo, hi); skip it; the population is done
 _EVALUATED, _FAILED, _SKIPPED = 0, 1, 2  # what a worker's answer for a chunk says
 _POLL_S = 0.0005  # the master's helper thread polls for answers (MPI's blocking calls spin)
+_ABORT_PAUSE_S = 0.5  # s before MPI_Abort, for mpirun to forward the last line printed
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,9 @@ class Cluster:
                 raise EvaluationFailed(f"rank {rank}: {message}")
 
     def abort(self, code: int) -> None:
+        """End every rank of the job with exit code `code` (MPI_Abort), after a pause that lets
+        mpirun pass on what this rank printed last (the abort can cut it off)."""
+        time.sleep(_ABORT_PAUSE_S)
         self.comm.Abort(code)
 
     def leave(self, timeout: float = 0.0) -> list[int]:

@@ -159,8 +159,9 @@ STOPS_BEFORE_THE_GENOMES = textwrap.dedent("""
             cluster.broadcast(("evaluate", generation))
             try:
                 cluster.evaluate(evaluate, genomes, generation, 24, 52, 2, chunk=4, timeout=3)
-            except RankUnresponsive as exc:
-                print("unresponsive:", exc, flush=True)
+            except RankUnresponsive as exc:  # into a file: MPI_Abort may cut mpirun's output
+                with open(sys.argv[1], "w") as out:
+                    out.write(f"unresponsive: {exc}")
                 cluster.abort(75)
         else:
             cluster.broadcast()
@@ -186,10 +187,12 @@ def run_script(path: Path, text: str, *args: str) -> subprocess.CompletedProcess
 
 
 def test_a_rank_stopped_before_it_takes_the_genomes_is_named_within_the_timeout(tmp_path):
-    proc = run_script(tmp_path / "stops.py", STOPS_BEFORE_THE_GENOMES)
+    said = tmp_path / "said.txt"
+    proc = run_script(tmp_path / "stops.py", STOPS_BEFORE_THE_GENOMES, str(said))
     assert proc.returncode == 75, proc.stderr
-    assert "unresponsive: rank 1 on host " in proc.stdout, proc.stdout
-    assert "has not answered for 3 s" in proc.stdout, proc.stdout
+    text = said.read_text()
+    assert text.startswith("unresponsive: rank 1 on host ") and \
+        "has not answered for 3 s" in text, text
 
 
 # The real evogen-dist, but rank 1 stops itself when it is told the job ended, before it
