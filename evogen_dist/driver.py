@@ -248,8 +248,8 @@ class Master:
             return protocol.validate(self.cluster, validation, wave, len(wave), best,
                                      timeout=self.watchdog(max(1.0, work)))
 
-        return choose_gait(self.evaluator, genomes, costs, diverged, tallies=tallies,
-                           wave=self.cluster.size)
+        return choose_gait(self.evaluator, genomes, costs, diverged, validation=validation,
+                           tallies=tallies, wave=self.cluster.size)
 
     def summary(self, writer: RunWriter, reason: str, gait: GaitChoice | None) -> None:
         best = writer.best

@@ -91,11 +91,6 @@ def steer_time(v: ValidationConfig) -> float:
     return v.seconds / 3 if v.steer_at is None else v.steer_at
 
 
-def replay_count(evaluator: Evaluator) -> int:
-    """Validation replays per candidate: the starts' and the steering ones."""
-    return len(validation_plans(evaluator)) + len(steer_schedules(evaluator))
-
-
 Tallies = Callable[[NDArray, tuple[int, int]], NDArray]
 
 
@@ -160,22 +155,23 @@ class Validation:
 
 
 def choose_gait(evaluator: Evaluator, genomes: NDArray, costs: NDArray, diverged: NDArray,
-                *, tallies: Tallies | None = None, wave: int = 1) -> GaitChoice | None:
-    """The run's gait among its logged candidates: genomes (G, P, D), costs and diverged
-    (G, P); None if every candidate diverged. The candidates are replayed `wave` at a time,
-    in order of cost, by tallies(genomes (n, D), best (passed, held) so far) -> (n, 2) [passed,
-    held] (Validation.tallies on this rank by default; the driver spreads a wave over the
-    ranks). Whatever `wave`, the choice is the same: the first to pass every replay, else the
-    first with the most (passed, held); a candidate cut short against the best of earlier
-    waves could not have beaten it."""
+                *, validation: Validation | None = None, tallies: Tallies | None = None,
+                wave: int = 1) -> GaitChoice | None:
+    """The run's gait among its logged candidates: genomes (G, P, D), costs and diverged (G,
+    P); None if every candidate diverged. The candidates are replayed `wave` at a time, in
+    order of cost, by tallies(genomes (n, D), best (passed, held) so far) -> (n, 2) [passed,
+    held] (`validation`'s own, built here if not given, on this rank by default; the driver
+    spreads a wave over the ranks). Whatever `wave`, the choice is the same: the first to
+    pass every replay, else the first with the most (passed, held); a candidate cut short
+    against the best of earlier waves could not have beaten it."""
     v = evaluator.cfg.validation
     candidates = ranked(costs, diverged, max(1, v.candidates))
     if not candidates:
         return None
     if v.candidates == 0:
         return GaitChoice(*candidates[0], validated=False, tried=0)
-    replays = replay_count(evaluator)
-    tallies = tallies or Validation(evaluator).tallies
+    validation = validation or Validation(evaluator)
+    replays, tallies = validation.replays, tallies or validation.tallies
     best, chosen = (-1, -1), candidates[0]  # the most (passed, held) so far, and by whom
     for first in range(0, len(candidates), wave):
         group = candidates[first:first + wave]
