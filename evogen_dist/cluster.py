@@ -48,7 +48,12 @@ _RESULT, _ERROR, _CONTROL, _POPULATION, _LEAVING = 17, 18, 19, 20, 21  # message
 # answer; its error; master's control; the genomes; a worker leaves the job
 _ASSIGN, _SKIP, _RELEASE = 0, 1, 2  # control: evaluate [lo, hi); skip it; the population is done
 _EVALUATED, _FAILED, _SKIPPED = 0, 1, 2  # what a worker's answer for a chunk says
-_POLL_S = 0.0005  # the master's helper thread polls for answers (MPI's blocking calls spin)
+# The master's MPI thread polls for answers (MPI's blocking calls spin): seldom while the
+# master's own thread evaluates and every worker holds its next chunk (WorkQueue.stocked),
+# since each poll takes the GIL from that thread's Python (at 0.5 ms throughout, the
+# master's own candidates took 15 % longer than a worker's; at 5 ms, 3 %); often otherwise,
+# when an answer taken in late would leave a rank idle.
+_POLL_S, _POLL_STOCKED_S = 0.0005, 0.005
 _ABORT_PAUSE_S = 0.5  # s before MPI_Abort, for mpirun to forward the last line printed
 
 
@@ -189,7 +194,7 @@ class Cluster:
                                args=(function, items, label, queue, rows, rank, outcome))
         own.start()
         try:
-            self._hand_out(queue, rows, rank, outcome, deadline, chunk, released)
+            self._hand_out(queue, rows, rank, outcome, deadline, chunk, released, own)
         finally:
             queue.stop()  # nothing is left to hand out, unless a rank fell silent
             own.join()
@@ -215,10 +220,11 @@ class Cluster:
             released.add(worker)
 
     def _hand_out(self, queue: WorkQueue, rows: NDArray, rank: NDArray, outcome: _Outcome,
-                  deadline: float | None, chunk: int, released: set[int]) -> None:
+                  deadline: float | None, chunk: int, released: set[int],
+                  own: threading.Thread) -> None:
         """Master: keep every worker supplied from `queue`, take in their results, tell them
         to skip what another rank took over, and release each (into `released`) once it has
-        nothing left."""
+        nothing left; `own` is the master's evaluating thread."""
         started, idle = time.thread_time(), 0.0
         try:
             workers = range(1, self.size)
@@ -237,7 +243,8 @@ class Cluster:
                         outcome.silent = min(w for w in workers if w not in released)
                         queue.stop()
                         return  # the master aborts the job: the pending receive goes with it
-                    time.sleep(_POLL_S)
+                    time.sleep(_POLL_STOCKED_S if own.is_alive() and queue.stocked
+                               else _POLL_S)
                     idle += time.thread_time() - polled
                     continue
                 request = None

@@ -103,6 +103,13 @@ class WorkQueue:
         with self._lock:
             return not self.held[worker] and (self._stopped or not self._todo)
 
+    @property
+    def stocked(self) -> bool:
+        """Every worker holds `prefetch` chunks: each has its next one when it answers for the
+        one it evaluates, so the master may be slow to take the answer in."""
+        with self._lock:
+            return all(len(pieces) >= self.prefetch for pieces in self.held.values())
+
     def stop(self) -> None:
         """Hand out nothing more (a failure); the chunks held are still answered for."""
         with self._lock:

@@ -136,3 +136,14 @@ def test_no_rank_starts_a_chunk_after_another_ran_out(workers):
         shares = [sum(part) for part in np.array_split(durations, workers + 1)]
         static.append(max(shares) - sum(shares) / len(shares))
     assert sum(ours) < 0.5 * sum(static)
+
+
+def test_the_queue_is_stocked_while_every_worker_holds_its_next_chunk():
+    queue = WorkQueue(12, 1, workers=2)
+    assert not queue.stocked
+    queue.take(1), queue.take(1), queue.take(2)
+    assert not queue.stocked  # worker 2 holds only the one it evaluates
+    queue.take(2)
+    assert queue.stocked
+    queue.replied(1, (0, 1))
+    assert not queue.stocked
