@@ -2,23 +2,27 @@
 
 Per creature, for what a rank evaluates each generation under the default objective (its
 share P = popsize / 2 of the candidates, each scored on the nominal and the perturbed
-episodes), four timings of the same genomes, interleaved:
+episodes), five timings of the same genomes, interleaved:
 
-- reflex: `Evaluator.evaluate` with feedback.law=reflex: every control tick (50 Hz, 5 steps
-  at 4 ms) the law reads each episode's state and sets the tick's targets, and one
-  `mujoco.rollout` call steps all of the share's episodes together (batched ticks);
+- reflex: `Evaluator.evaluate` with feedback.law=reflex, called as a run calls it: on the
+  share's chunks of `Evaluator.chunk` candidates (4), the work queue's unit (workqueue.py).
+  Every control tick (50 Hz, 5 steps at 4 ms) the law reads each episode's state and sets
+  the tick's targets, and one `mujoco.rollout` call steps a chunk's episodes together;
+- reflex, one call: the same on the whole share at once (every episode of the share in one
+  batch), what the batching could give without the work queue;
 - open loop: `Evaluator.evaluate` with feedback.law=open_loop (targets computed up front,
   one rollout call per episode chunk);
 - raw: one `mujoco.rollout` call per episode over its whole precomputed (T, nu) open-loop
   control sequence, from the same start states: the fastest stepping MuJoCo offers;
 - ticked: raw's control sequences stepped as the closed loop steps, one rollout call per
   tick for all episodes, each tick from the last one's states with the solver started cold:
-  what the closed loop costs in MuJoCo alone. reflex beside it is the law's and the loop's
-  numpy work, the summaries and the costs.
+  what the closed loop costs in MuJoCo alone. "reflex, one call" beside it is the law's and
+  the loop's numpy work, the summaries and the costs; "reflex" beside that, what the smaller
+  batches of the chunks cost.
 
 The genomes are the first default CMA-ES population's candidates that do not fall, with every
 feedback gain zero (the genome's midpoint) and the learning episodes' turn commands and pushes
-off, so that all three step every episode to its end (checked: the same number of steps).
+off, so that all of them step every episode to its end (checked: the same number of steps).
 Figure: median over interleaved repetitions of t_raw / t_ours, CPU time of this thread.
 
     python bench/feedback_cost.py [--reps 20] [--creatures quadruped hexapod biped_ball]
@@ -98,16 +102,24 @@ def bench_creature(creature: str, reps: int) -> dict:
                                skip_checks=True, nstep=n, initial_warmstart=warm,
                                state=state_out[:, :n], sensordata=sensor_out[:, :n])
 
+    pieces = [(lo, min(lo + reflex_ev.chunk, share)) for lo in range(0, share, reflex_ev.chunk)]
+
+    def chunked() -> None:
+        for lo, hi in pieces:
+            reflex_ev.evaluate(reflex_genomes[lo:hi])
+
     times = benchlib.interleave({
-        "reflex": lambda: reflex_ev.evaluate(reflex_genomes),
+        "reflex": chunked,
+        "reflex, one call": lambda: reflex_ev.evaluate(reflex_genomes),
         "open loop": lambda: open_ev.evaluate(genomes),
         "raw": raw,
         "ticked": ticked}, reps=reps, warmup=2)
-    out = {"share": share, "episodes_per_candidate": len(plans), "steps": steps,
+    out = {"share": share, "chunks": [hi - lo for lo, hi in pieces],
+           "episodes_per_candidate": len(plans), "steps": steps,
            "control_tick_steps": reflex_ev.reflex.tick,
            "control_rate_hz": 1.0 / (reflex_ev.reflex.tick * model.opt.timestep),
            "gain_entries": extra, "times_s": times}
-    for case in ("reflex", "open loop", "ticked"):
+    for case in ("reflex", "reflex, one call", "open loop", "ticked"):
         ratio = benchlib.paired_ratio(times["raw"]["cpu"], times[case]["cpu"])
         out[case] = {"ratio_cpu": ratio,
                      "over_raw_cpu": benchlib.paired_ratio(times[case]["cpu"],
@@ -137,18 +149,24 @@ def main() -> None:
             at_least=GOAL,
             how=(f"Evaluator.evaluate, feedback.law=reflex at {r['control_rate_hz']:g} Hz, of a "
                  f"rank's share ({r['share']} genomes x {r['episodes_per_candidate']} "
-                 f"episodes) vs one mujoco.rollout call per episode over its open-loop "
-                 f"targets; open loop beside it "
+                 f"episodes) in the work queue's chunks of "
+                 f"{', '.join(map(str, r['chunks']))} genomes, as a run evaluates it, vs one "
+                 f"mujoco.rollout call per episode over its open-loop targets; the whole "
+                 f"share in one call {r['reflex, one call']['ratio_cpu']['median']:.3f}, "
+                 f"open loop beside it "
                  f"{r['open loop']['ratio_cpu']['median']:.3f}, the same steps in one rollout "
                  f"call per tick {r['ticked']['ratio_cpu']['median']:.3f}; median of "
                  f"{r['reflex']['ratio_cpu']['n']} interleaved repetitions, CPU time; {load}")))
-        ticked, reflex = r["ticked"]["over_raw_cpu"], r["reflex"]["over_raw_cpu"]
+        ticked, whole = r["ticked"]["over_raw_cpu"], r["reflex, one call"]["over_raw_cpu"]
+        reflex = r["reflex"]["over_raw_cpu"]
         where.append(f"{creature}: MuJoCo stepped per tick {ticked - 1:+.1%}, the law, the "
-                     f"loop, the summaries and the costs {reflex - ticked:+.1%}")
+                     f"loop, the summaries and the costs {whole - ticked:+.1%}, the chunks "
+                     f"instead of one call {reflex - whole:+.1%}")
     note = ("Closed-loop cost, where the time goes beyond raw stepping (medians of the paired "
             "ratios to raw; the episodes of a share stepped together, one rollout call per "
-            "50 Hz tick, the solver started cold at every tick so that an episode does not "
-            f"depend on the batch): {'; '.join(where)}; {load}.")
+            "50 Hz tick, the whole share or a chunk at a time, the solver started cold at "
+            "every tick so that an episode does not depend on the batch): "
+            f"{'; '.join(where)}; {load}.")
     benchlib.finish("feedback_cost", "Closed-loop cost", machine, figures,
                     {"reps": args.reps, "creatures": results, "readme_note": note,
                      "method": benchlib.method(__doc__)})
