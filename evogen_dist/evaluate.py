@@ -89,15 +89,17 @@ def random_starts(model: mujoco.MjModel, start: NDArray, *, count: int, scale: f
 
 def build_simulator(cfg: Config, model: mujoco.MjModel, *, root_qposadr: int,
                     standing_height: float, early_stop: bool | None = None,
-                    work: bool | None = None) -> Simulator:
+                    work: bool | None = None, yaw_limit: float | None = None) -> Simulator:
     """The learning episode's Simulator on `model`: cfg's fall rule and check interval; early
-    stop as sim.early_stop and the work summed only if the cost needs it, unless given."""
+    stop as sim.early_stop and the work summed only if the cost needs it, unless given;
+    yaw_limit (rad) as Simulator's."""
     fall = FallRule(min_height=cfg.cost.fall_height * standing_height,
                     min_up=math.cos(math.radians(cfg.cost.fall_tilt_deg)))
     return Simulator(model, root_qposadr=root_qposadr, fall=fall,
                      check_steps=max(1, round(cfg.sim.check_interval / model.opt.timestep)),
                      early_stop=cfg.sim.early_stop if early_stop is None else early_stop,
-                     work=cfg.cost.w_energy != 0 if work is None else work)
+                     work=cfg.cost.w_energy != 0 if work is None else work,
+                     yaw_limit=yaw_limit)
 
 
 class Evaluator:

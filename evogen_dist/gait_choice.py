@@ -18,8 +18,10 @@ but its speed) from the most, then the lower cost; not validated. The learning e
 cannot see a gait that starts fast and settles slow, so the floor is checked here. Under
 feedback.law=reflex with `validation.steer_deg`, two more replays from the nominal start are
 commanded to turn by +-steer_deg at `steer_at` s, and pass when each turn is reached and held
-(judge.steering, as `evogen-analyze test --heading` judges it). A pure function of the logged
-costs and genomes and the config.
+(judge.steering, as `evogen-analyze test --heading` judges it). A straight replay stops once
+it falls or its heading has turned past `max_yaw_deg` (checked every sim.check_interval): its
+verdict is decided there, so the tallies are those of whole replays, in fewer steps. A pure
+function of the logged costs and genomes and the config.
 """
 
 from __future__ import annotations
@@ -101,12 +103,17 @@ class Validation:
     def __init__(self, evaluator: Evaluator) -> None:
         cfg, creature = evaluator.cfg, evaluator.creature
         self.evaluator = evaluator
-        self.sim = build_simulator(cfg, evaluator.model, root_qposadr=creature.root_qposadr,
-                                   standing_height=creature.standing_height, early_stop=True,
-                                   work=False)
+        self.limits = Limits.of(cfg, creature.body_length)
+        # A straight replay stops once it falls or turns past the heading limit: its verdict
+        # is decided there, so the tallies are those of whole replays. A steering replay
+        # turns on purpose, so its simulator has no such limit.
+        options = dict(root_qposadr=creature.root_qposadr,
+                       standing_height=creature.standing_height, early_stop=True, work=False)
+        self.sim = build_simulator(cfg, evaluator.model,
+                                   yaw_limit=math.radians(self.limits.max_yaw_deg), **options)
+        self.steer_sim = build_simulator(cfg, evaluator.model, **options)
         self.plans = validation_plans(evaluator)
         self.kicks = evaluator.pushes(self.plans)
-        self.limits = Limits.of(cfg, creature.body_length)
         self.schedules = steer_schedules(evaluator)
         self.replays = len(self.plans) + len(self.schedules)
 
@@ -135,9 +142,9 @@ class Validation:
             return
         start = self.evaluator.episodes[0].initial_state  # the nominal start
         plan = EpisodePlan(self.plans[0].n_steps, self.plans[0].duration, start)
-        states = np.empty((len(self.schedules), plan.n_steps + 1, self.sim.nstate))
+        states = np.empty((len(self.schedules), plan.n_steps + 1, self.steer_sim.nstate))
         states[:, 0] = start
-        episodes = self.evaluator.closed_loop(self.sim, genome[None],
+        episodes = self.evaluator.closed_loop(self.steer_sim, genome[None],
                                               [plan] * len(self.schedules),
                                               schedules=self.schedules, states=states[:, 1:])[0]
         period = float(signals.gait_period(self.evaluator.signal_params(genome)))

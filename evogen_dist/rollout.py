@@ -28,6 +28,7 @@ from mujoco import rollout as mj_rollout
 from numpy.typing import NDArray
 
 FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+_YAW_MARGIN = 1e-6  # rad beyond yaw_limit before an episode stops (see Simulator._turned)
 
 
 @dataclass(frozen=True)
@@ -109,10 +110,14 @@ class Simulator:
 
     root_qposadr: qpos address of the free root joint (x y z qw qx qy qz).
     work: whether episodes sum the actuators' mechanical work (else Episode.work is NaN).
+    yaw_limit: rad; if given, an episode also stops at a check (every check_steps steps)
+    once its yaw has turned more than this from its start's: the 60 s test's heading check
+    (judge.py) then fails it whatever would follow, so its verdict is decided.
     """
 
     def __init__(self, model: mujoco.MjModel, *, root_qposadr: int, fall: FallRule,
-                 check_steps: int, early_stop: bool, work: bool = True) -> None:
+                 check_steps: int, early_stop: bool, work: bool = True,
+                 yaw_limit: float | None = None) -> None:
         if check_steps < 1:
             raise ValueError(f"check_steps: expected >= 1, got {check_steps}")
         self.model = model
@@ -121,6 +126,7 @@ class Simulator:
         self.check_steps = check_steps
         self.early_stop = early_stop
         self.work = work
+        self.yaw_limit = yaw_limit
         self.nstate = mujoco.mj_stateSize(model, FULLPHYSICS)
         self._dt = model.opt.timestep
         self._qpos = 1 + root_qposadr  # state column of the root x (column 0 is time)
@@ -160,8 +166,9 @@ class Simulator:
         `progress(n)` is called after each chunk of n steps. kicks: {step: (nv,) qvel
         change} added to the state before that step (a push; the chunks split there).
 
-        Stepping stops after a chunk whose last state is diverged, or (early stop) fallen; a
-        fall that the chunks' last states miss is still found by the summary.
+        Stepping stops after a chunk whose last state is diverged, (early stop) fallen, or
+        turned past yaw_limit; a fall that the chunks' last states miss is still found by the
+        summary.
         """
         n_steps = ctrl.shape[0]
         if states is None:
@@ -170,8 +177,10 @@ class Simulator:
         start = np.ascontiguousarray(initial_state, dtype=np.float64).reshape(1, -1)
         warm = self._zero_warmstart
         t0, dt = float(initial_state[0]), self._dt
-        # Without early stop nothing is checked between chunks: one rollout call.
-        chunk_steps = self.check_steps if self.early_stop else n_steps
+        # Without early stop or a yaw limit nothing is checked between chunks: one call.
+        checked = self.early_stop or self.yaw_limit is not None
+        chunk_steps = self.check_steps if checked else n_steps
+        start_yaw = self._start_yaws(start)
         done, diverged = 0, False
         kick_steps = sorted(k for k in (kicks or {}) if 0 <= k < n_steps)
         qvel = slice(1 + self.model.nq, 1 + self.model.nq + self.model.nv)
@@ -191,7 +200,8 @@ class Simulator:
             if progress is not None:
                 progress(n)
             diverged = self._diverged_at(chunk[-1], t0 + done * dt)
-            if diverged or (self.early_stop and self._fallen_at(chunk[-1])):
+            if diverged or (self.early_stop and self._fallen_at(chunk[-1])) \
+                    or (self.yaw_limit is not None and self._turned(chunk[-1:], start_yaw)[0]):
                 break
             start = chunk[-1:]
             warm = self.data.qacc_warmstart.reshape(1, -1).copy()
@@ -214,8 +224,9 @@ class Simulator:
         kicks: {step: (B, nv) qvel change of each episode} added at that step's tick start
         (step a multiple of tick): pushes.
         An episode stops at its planned length, when diverged, or (early stop) fallen at a
-        tick's end; the tick grid is the same for every episode (a last partial tick is
-        stepped in full and cut).
+        tick's end, or turned past yaw_limit at the first tick's end after each check_steps;
+        the tick grid is the same for every episode (a last partial tick is stepped in full
+        and cut).
         """
         n_batch, longest = len(starts), int(np.max(n_steps))
         nu, nv = self.model.nu, self.model.nv
@@ -229,6 +240,7 @@ class Simulator:
         active = np.arange(n_batch)
         now = np.array(starts, dtype=np.float64)
         t0, planned = now[:, 0].copy(), np.asarray(n_steps)
+        start_yaw = self._start_yaws(now)
         next_end = int(planned.min())  # the first planned end among them
         out = np.empty((n_batch, tick, self.nstate))
         sensors = np.empty((n_batch, tick, self.model.nsensordata))
@@ -254,12 +266,17 @@ class Simulator:
                 progress(take)
             last = out[:b, tick - 1]
             due = t0 + done * self._dt
-            if done < next_end and not self._may_stop(last, due):
+            turned = (self._turned(last, start_yaw)
+                      if start_yaw is not None and done % self.check_steps < tick else None)
+            if done < next_end and not self._may_stop(last, due) \
+                    and (turned is None or not turned.any()):
                 now = last.copy()
                 continue
             bad = self._diverged(last, due)
             stop = bad | self._fallen(last) if self.early_stop else bad
             stop = stop | (planned <= done)
+            if turned is not None:
+                stop |= turned
             if not stop.any():
                 now = last.copy()
                 continue
@@ -268,6 +285,8 @@ class Simulator:
             steps_of[ended] = np.minimum(done, n_steps[ended])
             going = ~stop
             active, now, t0, planned = active[going], last[going], t0[going], planned[going]
+            if start_yaw is not None:
+                start_yaw = start_yaw[going]
             if active.size:
                 next_end = int(planned.min())
                 law.keep(going)
@@ -276,6 +295,24 @@ class Simulator:
                                 None if periods is None else periods[e],
                                 0.0 if heading_cmd is None else float(heading_cmd[e]))
                 for e in range(n_batch)]
+
+    def _start_yaws(self, starts: NDArray) -> NDArray | None:
+        """(B,) rad, the yaws of start states (B, nstate), if episodes stop at yaw_limit."""
+        if self.yaw_limit is None:
+            return None
+        quats = self._qpos + 3
+        return yaw(starts[:, quats:quats + 4])
+
+    def _turned(self, states: NDArray, start_yaw: NDArray) -> NDArray:
+        """(b,) whether each of states (b, nstate) has turned more than yaw_limit from its
+        start's yaw start_yaw (b,). The wrapped difference is at most the unwrapped one that
+        the summary reads, and a step or check turns the body far less than pi, so the first
+        check past the limit is the first the summary sees; the margin covers the rounding
+        of the summary's sum of steps."""
+        quats = self._qpos + 3
+        change = yaw(states[:, quats:quats + 4]) - start_yaw
+        change -= 2.0 * np.pi * np.round(change / (2.0 * np.pi))
+        return np.abs(change) > self.yaw_limit + _YAW_MARGIN
 
     def _sensors(self, n_steps: int) -> NDArray:
         """(1, n_steps, nsensordata) scratch output for rollout (the built-ins have none)."""

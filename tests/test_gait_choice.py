@@ -184,10 +184,10 @@ def test_the_steering_replays_turn_each_way_from_the_nominal_start():
         period = float(signals.gait_period(ev.signal_params(genome[None]))[0])
         turned = 0
         for psi in (math.radians(20), -math.radians(20)):
-            states = np.empty((1, n + 1, steered.sim.nstate))
+            states = np.empty((1, n + 1, steered.steer_sim.nstate))
             states[0, 0] = start
             (episode,), = run_closed_loop(
-                steered.sim, ev.reflex, ev.signal_values(genome[None], n),
+                steered.steer_sim, ev.reflex, ev.signal_values(genome[None], n),
                 ev.genome_map.to_gains(genome[None]), start[None], np.array([n]),
                 np.zeros(1), schedules=[((1.0, psi),)], states=states[:, 1:])
             done = round(episode.simulated / dt)
@@ -198,3 +198,30 @@ def test_the_steering_replays_turn_each_way_from_the_nominal_start():
         assert steered.tally(genome) == (without[0] + turned, without[1] + turned)
         counts.append(turned)
     assert len(set(counts)) > 1, "every candidate turns alike: the test would not tell"
+
+
+@pytest.mark.parametrize("law", ["open_loop", "reflex"])
+def test_a_replay_stops_once_it_turns_past_the_heading_limit_and_keeps_its_verdict(law):
+    """A straight validation replay stops at the first check after its yaw passes
+    max_yaw_deg (the heading check then fails it whatever follows): the tallies equal those
+    of whole replays, and turning candidates are simulated for less."""
+    from evogen_dist.gait_choice import Validation, _long_episodes
+
+    cfg = compose_config("creature=quadruped", "sharing=mirrored", "validation.seconds=8",
+                         "validation.max_yaw_deg=20", "validation.steer_deg=0",
+                         f"feedback.law={law}")
+    ev = Evaluator(cfg, build_creature(cfg.creature, timestep=cfg.sim.timestep))
+    stopping, whole = Validation(ev), Validation(ev)
+    whole.sim = whole.steer_sim  # the same replays without the limit
+    genomes, _, _ = logged_run(ev, seed=3, shape=(1, 8))
+    stopped = 0
+    for genome in genomes[0]:
+        assert stopping.tally(genome) == whole.tally(genome)
+        short = _long_episodes(ev, stopping.sim, genome, stopping.plans, stopping.kicks)
+        full = _long_episodes(ev, whole.sim, genome, whole.plans, whole.kicks)
+        for cut, episode in zip(short, full, strict=True):
+            assert cut.simulated <= episode.simulated
+            if cut.simulated < episode.simulated and not episode.fell:
+                assert math.degrees(cut.max_yaw) > 20 and math.degrees(episode.max_yaw) > 20
+                stopped += 1
+    assert stopped, "no replay turned past the limit: the test would not tell"
