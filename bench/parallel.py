@@ -428,8 +428,14 @@ def main() -> None:
                  "see the table below")))
     machine_gave = ("the machine gave both cores" if hw >= 1.8 else
                     "the shared machine did not give us a second full core")
+    default = benchlib.evaluator()
+    chunk = default.chunk
+    default.close()
     note = (f"Parallel: at -n 2 a candidate took {slowdown:.2f}x as long to evaluate as at "
-            f"-n 1 (the same candidates), and 2 independent processes got {hw:.2f}x the "
+            f"-n 1 (the same candidates; -n 1 evaluates a population in one call, which "
+            f"under the reflex law steps all of its episodes in one batch, -n 2 in the work "
+            f"queue's chunks of {chunk} candidates), and 2 independent processes got "
+            f"{hw:.2f}x the "
             f"throughput of one: {machine_gave} (load average "
             f"{machine['load_average_at_start'][0]:.1f} at the start). Our own losses: load "
             f"imbalance {imbalance:.1%} of generation time (with early stop a candidate "
