@@ -40,6 +40,8 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
+from evogen_dist.workqueue import chunks
+
 CREATURES = ("quadruped", "hexapod", "biped_ball")
 GOAL = 0.9
 
@@ -102,7 +104,7 @@ def bench_creature(creature: str, reps: int) -> dict:
                                skip_checks=True, nstep=n, initial_warmstart=warm,
                                state=state_out[:, :n], sensordata=sensor_out[:, :n])
 
-    pieces = [(lo, min(lo + reflex_ev.chunk, share)) for lo in range(0, share, reflex_ev.chunk)]
+    pieces = chunks(share, reflex_ev.chunk)  # as the work queue cuts a share
 
     def chunked() -> None:
         for lo, hi in pieces:

@@ -104,9 +104,8 @@ class Validation:
         cfg, creature = evaluator.cfg, evaluator.creature
         self.evaluator = evaluator
         self.limits = Limits.of(cfg, creature.body_length)
-        # A straight replay stops once it falls or turns past the heading limit: its verdict
-        # is decided there, so the tallies are those of whole replays. A steering replay
-        # turns on purpose, so its simulator has no such limit.
+        # The straight replays stop at the heading limit (module docstring); the steering
+        # replays turn on purpose, so their simulator has none.
         options = dict(root_qposadr=creature.root_qposadr,
                        standing_height=creature.standing_height, early_stop=True, work=False)
         self.sim = build_simulator(cfg, evaluator.model,

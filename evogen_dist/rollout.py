@@ -66,6 +66,11 @@ def yaw(quats: NDArray) -> NDArray:
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def wrap(angles: NDArray) -> NDArray:
+    """angles (...,) rad, wrapped into [-pi, pi] (a new array)."""
+    return angles - 2.0 * np.pi * np.round(angles / (2.0 * np.pi))
+
+
 def period_trend(values: NDArray, dt: float, period: float | None) -> float:
     """Units of values per s: the trend of values (S,) (a change from the start, after each
     step of dt s) without the swing within a stride: the mean over the last gait period minus
@@ -310,8 +315,7 @@ class Simulator:
         check past the limit is the first the summary sees; the margin covers the rounding
         of the summary's sum of steps."""
         quats = self._qpos + 3
-        change = yaw(states[:, quats:quats + 4]) - start_yaw
-        change -= 2.0 * np.pi * np.round(change / (2.0 * np.pi))
+        change = wrap(yaw(states[:, quats:quats + 4]) - start_yaw)
         return np.abs(change) > self.yaw_limit + _YAW_MARGIN
 
     def _sensors(self, n_steps: int) -> NDArray:
@@ -424,9 +428,7 @@ class Simulator:
         quats = self._qpos + 3
         headings = yaw(np.vstack([initial_state[None, quats:quats + 4],
                                   states[:, quats:quats + 4]]))
-        steps = np.diff(headings)
-        steps -= 2.0 * np.pi * np.round(steps / (2.0 * np.pi))  # into [-pi, pi]
-        return np.cumsum(steps)
+        return np.cumsum(wrap(np.diff(headings)))
 
     def _work(self, initial_state: NDArray, ctrl: NDArray, states: NDArray) -> float:
         """J, sum over steps and actuators of |force x velocity| dt, with MuJoCo's actuator

@@ -27,13 +27,18 @@ import threading
 Chunk = tuple[int, int]  # candidate indices [lo, hi)
 
 
+def chunks(n: int, chunk: int) -> list[Chunk]:
+    """The chunks [lo, hi) of n candidates, `chunk` at a time, in order."""
+    return [(lo, min(lo + chunk, n)) for lo in range(0, n, chunk)]
+
+
 class WorkQueue:
     """One generation's chunks of `n` candidates, `chunk` at a time, for ranks 1..workers."""
 
     def __init__(self, n: int, chunk: int, workers: int, prefetch: int = 2) -> None:
         if chunk < 1 or prefetch < 1:
             raise ValueError(f"chunk {chunk} and prefetch {prefetch} must be >= 1")
-        self._todo = [(lo, min(lo + chunk, n)) for lo in range(0, n, chunk)]
+        self._todo = chunks(n, chunk)
         self._todo.reverse()  # pop() hands out the lowest indices first
         self.n_chunks = len(self._todo)
         self.prefetch = prefetch
