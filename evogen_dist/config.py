@@ -214,6 +214,9 @@ class CostConfig:
     w_heading: float = 1.0  # 1/rad: per radian of heading change (turning)
     w_turn: float = 0.0  # s/rad: per rad/s of steady turning; 5 to 20 made gaits straighter
     # but slower
+    # With a style (style=NAME) only: per unit of the footfall error, how far the feet's
+    # stance pattern in the learning episodes is from the style's (stance.py); 0: none.
+    w_footfall: float = 2.0
     failure_cost: float = 1000.0  # a diverged simulation's cost (finite, never NaN)
 
 

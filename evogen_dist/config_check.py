@@ -114,7 +114,7 @@ def check(cfg: Config) -> Config:
     for key in ("w_distance", "d_min"):
         _positive(f"cost.{key}", getattr(c, key))
     for key in ("w_jump", "jump_margin", "w_fall", "w_energy", "w_speed", "w_drift",
-                "w_heading", "w_turn", "failure_cost"):
+                "w_heading", "w_turn", "w_footfall", "failure_cost"):
         _positive(f"cost.{key}", getattr(c, key), allow_zero=True)
     _positive("cost.target_speed", c.target_speed, allow_zero=True)
     if not 0.0 < c.fall_height < 1.0:

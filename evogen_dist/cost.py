@@ -1,7 +1,7 @@
 """Episode summaries -> cost terms: Eq. 5 of the paper plus energy, speed, drift, turning. Pure.
 
     C = w_d / max(d, d_min) + w_j j + w_b b + w_e CoT + w_v |v - v*| + w_y |y| + w_psi psi
-        + w_r |r|
+        + w_r |r|  [+ w_f e]
 
 d: forward displacement of the root along +x (m) during the episode, floored at d_min so that
    standing still or walking backwards costs w_d / d_min, large but finite. With
@@ -21,6 +21,9 @@ psi: the largest change of heading, max over t of |yaw(t) - yaw(0)| of the root 
 r: the turn rate (rad/s), the yaw's trend over whole gait periods (rollout.period_trend). A
    turn too slow to show in psi within the episode adds up over the 60 s test: w_r is the
    horizon (s) over which it is weighed like psi.
+e: with a style (style=NAME) and w_f = cost.w_footfall != 0 only, the footfall error of the
+   episode (stance.py): 0 when every foot steps once per stride at the style's lag, up to 1;
+   its term "footfall" follows the others (`term_names`).
 A diverged simulation gets only the `failure` term, `cost.failure_cost`.
 """
 
@@ -34,6 +37,7 @@ from evogen_dist.rollout import Episode
 
 TERM_NAMES = ("distance", "jump", "fall", "energy", "speed", "drift", "heading", "turn",
               "failure")
+FOOTFALL = "footfall"  # the style's term, after TERM_NAMES when the run has one
 GRAVITY = 9.81  # m/s^2
 
 
@@ -45,11 +49,17 @@ def target_speed(cost: CostConfig, body_length: float) -> float | None:
     return None if cost.target_speed_bl is None else cost.target_speed_bl * body_length
 
 
+def term_names(footfall: bool) -> tuple[str, ...]:
+    """The cost terms of a run, in order: TERM_NAMES, then the footfall term if it has one."""
+    return (*TERM_NAMES, FOOTFALL) if footfall else TERM_NAMES
+
+
 def episode_terms(episode: Episode, *, duration: float, standing_height: float, mass: float,
-                  body_length: float, cost: CostConfig) -> NDArray:
-    """(K,) cost terms, in TERM_NAMES order, of one episode planned to last `duration` s, of a
-    creature of standing_height (m), mass (kg) and body_length (m)."""
-    terms = np.zeros(len(TERM_NAMES))
+                  body_length: float, cost: CostConfig, footfall: bool = False) -> NDArray:
+    """(K,) cost terms, in term_names(footfall) order, of one episode planned to last
+    `duration` s, of a creature of standing_height (m), mass (kg) and body_length (m);
+    footfall: whether the run scores the feet (Episode.footfall)."""
+    terms = np.zeros(len(term_names(footfall)))
     if episode.diverged:
         terms[TERM_NAMES.index("failure")] = cost.failure_cost
         return terms
@@ -61,7 +71,7 @@ def episode_terms(episode: Episode, *, duration: float, standing_height: float, 
     speed = episode.steady_speed if steady else episode.distance / duration
     target = target_speed(cost, body_length)
     speed_error = abs(speed - target) if target is not None else 0.0
-    terms[:] = (
+    terms[:len(TERM_NAMES)] = (
         cost.w_distance / d,
         cost.w_jump * rise,
         cost.w_fall * fall,
@@ -72,6 +82,8 @@ def episode_terms(episode: Episode, *, duration: float, standing_height: float, 
         cost.w_turn * abs(episode.turn_rate),
         0.0,
     )
+    if footfall:
+        terms[-1] = cost.w_footfall * episode.footfall
     return terms
 
 

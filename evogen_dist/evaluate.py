@@ -18,12 +18,13 @@ from numpy.typing import NDArray
 
 from evogen_dist import signals
 from evogen_dist.config import Config
-from evogen_dist.cost import TERM_NAMES, aggregate, episode_terms
+from evogen_dist.cost import aggregate, episode_terms, term_names
 from evogen_dist.creatures import Creature
 from evogen_dist.feedback import (Reflex, control_tick, padded_steps, push_kicks,
                                   run_closed_loop)
 from evogen_dist.rollout import Episode, FallRule, Simulator
 from evogen_dist.sharing import GenomeMap, build_genome_map
+from evogen_dist.stance import FootfallTarget, footfall_target
 
 TARGETS_BATCH = 16  # candidates whose targets are computed together (memory: 16 T nu floats)
 # Floats of the states a closed-loop batch keeps (its episodes' every step, 64 MB): as many
@@ -48,7 +49,7 @@ class Evaluation:
     """Results for P candidates, in the order given."""
 
     costs: NDArray  # (P,)
-    terms: NDArray  # (P, K), TERM_NAMES order; each row sums to the cost
+    terms: NDArray  # (P, K), Evaluator.term_names order; each row sums to the cost
     diverged: NDArray  # (P,) bool, any episode diverged
     fell: NDArray  # (P,) bool, any episode fell
     distance: NDArray  # (P,) m, forward displacement in the nominal learning episode
@@ -89,17 +90,18 @@ def random_starts(model: mujoco.MjModel, start: NDArray, *, count: int, scale: f
 
 def build_simulator(cfg: Config, model: mujoco.MjModel, *, root_qposadr: int,
                     standing_height: float, early_stop: bool | None = None,
-                    work: bool | None = None, yaw_limit: float | None = None) -> Simulator:
+                    work: bool | None = None, yaw_limit: float | None = None,
+                    feet: FootfallTarget | None = None) -> Simulator:
     """The learning episode's Simulator on `model`: cfg's fall rule and check interval; early
     stop as sim.early_stop and the work summed only if the cost needs it, unless given;
-    yaw_limit (rad) as Simulator's."""
+    yaw_limit (rad) and feet as Simulator's."""
     fall = FallRule(min_height=cfg.cost.fall_height * standing_height,
                     min_up=math.cos(math.radians(cfg.cost.fall_tilt_deg)))
     return Simulator(model, root_qposadr=root_qposadr, fall=fall,
                      check_steps=max(1, round(cfg.sim.check_interval / model.opt.timestep)),
                      early_stop=cfg.sim.early_stop if early_stop is None else early_stop,
                      work=cfg.cost.w_energy != 0 if work is None else work,
-                     yaw_limit=yaw_limit)
+                     yaw_limit=yaw_limit, feet=feet)
 
 
 class Evaluator:
@@ -109,15 +111,19 @@ class Evaluator:
         self.cfg = cfg
         self.creature = creature
         self.genome_map: GenomeMap = build_genome_map(creature, cfg.sharing, cfg.feedback)
-        self.model = creature.model()
+        # With a style's footfall term the model has contact sensors on the feet (stance.py);
+        # they leave the physics bitwise the same.
+        styled = cfg.style.name != "none" and cfg.cost.w_footfall != 0
+        sensed = [footfall_target(creature, cfg.style.name) if styled else
+                  (creature.model(), None) for _ in range(cfg.sim.threads)]
+        self.model, self.feet = sensed[0]
         self.reflex = (Reflex.of(creature, self.model, cfg.feedback)
                        if self.genome_map.has_feedback else None)
         dt = self.model.opt.timestep
         self.simulators = [
-            build_simulator(cfg, self.model if i == 0 else creature.model(),
-                            root_qposadr=creature.root_qposadr,
-                            standing_height=creature.standing_height)
-            for i in range(cfg.sim.threads)
+            build_simulator(cfg, model, root_qposadr=creature.root_qposadr,
+                            standing_height=creature.standing_height, feet=feet)
+            for model, feet in sensed
         ]
         self.n_steps = max(1, round(cfg.sim.duration / dt))
         self.episodes = self._plan_episodes(dt)
@@ -156,8 +162,9 @@ class Evaluator:
 
     @property
     def _needs_periods(self) -> bool:
-        """Whether the cost reads a trend over gait periods (turn rate, steady speed)."""
-        return bool(self.cfg.cost.w_turn) or self.cfg.cost.distance == "steady"
+        """Whether the cost reads gait periods (turn rate, steady speed, footfall)."""
+        return (bool(self.cfg.cost.w_turn) or self.cfg.cost.distance == "steady"
+                or self.feet is not None)
 
     @property
     def chunk(self) -> int:
@@ -168,7 +175,7 @@ class Evaluator:
 
     @property
     def term_names(self) -> tuple[str, ...]:
-        return TERM_NAMES
+        return term_names(self.feet is not None)
 
     def signal_params(self, genome: NDArray) -> NDArray:
         """(..., D) genomes -> (..., J, 4) signal parameters a, omega, theta, lambda (Eq. 1);
@@ -241,7 +248,7 @@ class Evaluator:
             return self._evaluate_closed(slot, genomes, first)
         sim, states = self.simulators[slot], self._states[slot]
         n = len(genomes)
-        costs, terms = np.empty(n), np.empty((n, len(TERM_NAMES)))
+        costs, terms = np.empty(n), np.empty((n, len(self.term_names)))
         diverged, fell = np.zeros(n, bool), np.zeros(n, bool)
         distance, seconds = np.empty(n), np.empty(n)
         ctrls = None
@@ -254,7 +261,7 @@ class Evaluator:
                 if i % TARGETS_BATCH == 0:  # one numpy pass per batch, not per candidate
                     ctrls = self.targets(genomes[i:i + TARGETS_BATCH])
                 ctrl = ctrls[i % TARGETS_BATCH]
-                per_episode = np.empty((len(self.episodes), len(TERM_NAMES)))
+                per_episode = np.empty((len(self.episodes), len(self.term_names)))
                 for e, plan in enumerate(self.episodes):
                     episode = sim.run(plan.initial_state, ctrl[:plan.n_steps],
                                       states=states[:plan.n_steps], period=periods[i])
@@ -276,7 +283,7 @@ class Evaluator:
         n = len(genomes)
         per_candidate = len(self.episodes) * self.max_steps * self.simulators[slot].nstate
         batch = max(1, CLOSED_BATCH_FLOATS // per_candidate)
-        costs, terms = np.empty(n), np.empty((n, len(TERM_NAMES)))
+        costs, terms = np.empty(n), np.empty((n, len(self.term_names)))
         diverged, fell = np.zeros(n, bool), np.zeros(n, bool)
         distance, seconds = np.empty(n), np.empty(n)
         for lo in range(0, n, batch):
@@ -302,7 +309,8 @@ class Evaluator:
         """(K,) cost terms of the episode of `plan`."""
         c = self.creature
         return episode_terms(episode, duration=plan.duration, standing_height=c.standing_height,
-                             mass=c.mass, body_length=c.body_length, cost=self.cfg.cost)
+                             mass=c.mass, body_length=c.body_length, cost=self.cfg.cost,
+                             footfall=self.feet is not None)
 
     def close(self) -> None:
         if self._pool is not None:

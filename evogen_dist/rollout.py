@@ -27,6 +27,8 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 from numpy.typing import NDArray
 
+from evogen_dist.stance import FootfallTarget, footfall_error
+
 FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
 _YAW_MARGIN = 1e-6  # rad beyond yaw_limit before an episode stops (see Simulator._turned)
 
@@ -57,6 +59,8 @@ class Episode:
     work: float  # J, integral of sum |actuator force x actuator velocity| dt until the end
     # (NaN if the Simulator was built with work=False)
     simulated: float  # s, simulated time (shorter than planned when stopped early)
+    # footfall error (stance.footfall_error) until the end, if the Simulator has feet; else NaN
+    footfall: float = math.nan
 
 
 def yaw(quats: NDArray) -> NDArray:
@@ -118,11 +122,13 @@ class Simulator:
     yaw_limit: rad; if given, an episode also stops at a check (every check_steps steps)
     once its yaw has turned more than this from its start's: the 60 s test's heading check
     (judge.py) then fails it whatever would follow, so its verdict is decided.
+    feet: the feet's contact sensors and a style's pattern (model compiled by
+    stance.footfall_target); episodes then score Episode.footfall.
     """
 
     def __init__(self, model: mujoco.MjModel, *, root_qposadr: int, fall: FallRule,
                  check_steps: int, early_stop: bool, work: bool = True,
-                 yaw_limit: float | None = None) -> None:
+                 yaw_limit: float | None = None, feet: FootfallTarget | None = None) -> None:
         if check_steps < 1:
             raise ValueError(f"check_steps: expected >= 1, got {check_steps}")
         self.model = model
@@ -132,6 +138,7 @@ class Simulator:
         self.early_stop = early_stop
         self.work = work
         self.yaw_limit = yaw_limit
+        self.feet = feet
         self.nstate = mujoco.mj_stateSize(model, FULLPHYSICS)
         self._dt = model.opt.timestep
         self._qpos = 1 + root_qposadr  # state column of the root x (column 0 is time)
@@ -189,18 +196,23 @@ class Simulator:
         done, diverged = 0, False
         kick_steps = sorted(k for k in (kicks or {}) if 0 <= k < n_steps)
         qvel = slice(1 + self.model.nq, 1 + self.model.nq + self.model.nv)
+        feet = self.feet
+        contact = None if feet is None else np.empty((n_steps, len(feet.sensors)), dtype=bool)
         while done < n_steps:
             if kick_steps and kick_steps[0] == done:
                 start = start.copy()
                 start[0, qvel] += kicks[kick_steps.pop(0)]
             n = min(chunk_steps, n_steps - done, *(k - done for k in kick_steps[:1]))
             chunk = states[done:done + n]
+            sensors = self._sensors(n)
             # rollout sets the full physics state, the warm start and ctrl, and clears the
             # warnings: nothing of the previous episode carries over.
             self._engine.rollout(
                 self._models, self._datas, start, ctrl[done:done + n].reshape(1, n, -1),
                 skip_checks=True, nstep=n, initial_warmstart=warm,
-                state=chunk.reshape(1, n, -1), sensordata=self._sensors(n))
+                state=chunk.reshape(1, n, -1), sensordata=sensors)
+            if contact is not None:
+                contact[done:done + n] = feet.contacts(sensors[0])
             done += n
             if progress is not None:
                 progress(n)
@@ -210,7 +222,8 @@ class Simulator:
                 break
             start = chunk[-1:]
             warm = self.data.qacc_warmstart.reshape(1, -1).copy()
-        return self._summarise(initial_state, ctrl[:done], states[:done], diverged, period)
+        return self._summarise(initial_state, ctrl[:done], states[:done], diverged, period,
+                               contact=None if contact is None else contact[:done])
 
     def run_batch(self, starts: NDArray, n_steps: NDArray, tick: int, law: BatchLaw, *,
                   states: NDArray | None = None, periods: NDArray | None = None,
@@ -238,6 +251,9 @@ class Simulator:
         if states is None:
             states = np.empty((n_batch, longest, self.nstate))
         applied = np.empty((n_batch, longest, nu)) if self.work else None  # for the work
+        feet = self.feet
+        contact = (None if feet is None else
+                   np.empty((n_batch, longest, len(feet.sensors)), dtype=bool))
         steps_of = np.zeros(n_batch, dtype=int)
         diverged = np.zeros(n_batch, dtype=bool)
         # The episodes still stepping, and what the tick needs of them, row-aligned: their
@@ -266,6 +282,8 @@ class Simulator:
             states[rows, done:done + take] = out[:b, :take]
             if applied is not None:
                 applied[rows, done:done + take] = ctrl[:, :take]
+            if contact is not None:
+                contact[rows, done:done + take] = feet.contacts(sensors[:b, :take])
             done += tick
             if progress is not None:
                 progress(take)
@@ -298,7 +316,8 @@ class Simulator:
         return [self._summarise(starts[e], None if applied is None else applied[e, :steps_of[e]],
                                 states[e, :steps_of[e]], bool(diverged[e]),
                                 None if periods is None else periods[e],
-                                0.0 if heading_cmd is None else float(heading_cmd[e]))
+                                0.0 if heading_cmd is None else float(heading_cmd[e]),
+                                contact=None if contact is None else contact[e, :steps_of[e]])
                 for e in range(n_batch)]
 
     def _start_yaws(self, starts: NDArray) -> NDArray | None:
@@ -376,10 +395,12 @@ class Simulator:
         return int(np.argmax(bad))
 
     def _summarise(self, initial_state: NDArray, ctrl: NDArray | None, states: NDArray,
-                   diverged: bool, period: float | None, heading_cmd: float = 0.0) -> Episode:
+                   diverged: bool, period: float | None, heading_cmd: float = 0.0, *,
+                   contact: NDArray | None = None) -> Episode:
         """The Episode of ctrl (S, nu) stepped from initial_state into states (S, nstate),
         whose last state is diverged if `diverged`, of a gait with `period` s (ctrl is read
-        for the work only: None if the Simulator has work=False).
+        for the work only: None if the Simulator has work=False); contact (S, F): the feet's
+        floor contacts at each step, if the Simulator has feet.
 
         heading_cmd != 0 (rad, an episode commanded to turn): distance and drift are taken
         along and across that heading, `heading` is the end's heading error and `max_yaw`
@@ -420,6 +441,8 @@ class Simulator:
             diverged=False,
             work=self._work(initial_state, ctrl[:end], states[:end]) if self.work else math.nan,
             simulated=simulated,
+            footfall=(math.nan if contact is None else
+                      footfall_error(contact[:end], dt, period, self.feet)),
         )
 
     def _yaw_change(self, initial_state: NDArray, states: NDArray) -> NDArray:

@@ -19,6 +19,12 @@ bodies and the bring-your-own ones alike get them. `style.mode`:
   still fall out of it, if the body does not follow them). Needs sharing=mirrored, since
   per_joint's deviations would free the phases again.
 
+Either way the signals' lags are not the feet's: a leg that swings through the vertical twice
+a stride touches down twice, and the body's compliance moves touchdowns. So a styled run also
+scores what the feet do, the footfall term (stance.py, weight cost.w_footfall; 0: none): one
+touchdown per stride at the style's lags (and a walk's duty factor above its floor). Under
+style.mode=prior the search may still leave the pattern, where what it gains pays that term.
+
 The style is resolved once, on rank 0 before the run starts; the run file's config holds the
 resulting offsets, so replays and resumes need no style.
 """
