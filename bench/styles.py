@@ -3,13 +3,14 @@
     python bench/styles.py /work/runs/atlas      # its *.h5 files; the finished ones count
     python bench/styles.py --table-only                      # README from bench/results/
 
-Runs `evogen-analyze atlas RUNS -o docs/img/atlas/quadruped.png --seconds 60 --json` on the
-finished run files among RUNS (a live or interrupted one is left out, and named), keeps the
-points in bench/results/styles.json, and writes README's section between
-<!-- styles:start --> and <!-- styles:end -->: per style and target speed, the speed the
-gait kept over the 60 s test, how far off its target, the cost of transport, the footfall
-pattern the classifier found, and the test's verdict; then the atlas and its footfall
-diagrams. The runs' own command lines (from the files) say how they were learned.
+Runs `evogen-analyze atlas RUNS -o docs/img/atlas/CREATURE.png --seconds 60 --json` on the
+finished run files among RUNS of each creature (a live or interrupted one is left out, and
+named), keeps the points in bench/results/styles.json, and writes README's section between
+<!-- styles:start --> and <!-- styles:end -->, a part per creature: per style and target
+speed, the speed the gait kept over the 60 s test, how far off its target, the cost of
+transport, the footfall pattern the classifier found, and the test's verdict; then the atlas
+and its footfall diagrams. The runs' own command lines (from the files) say how they were
+learned.
 """
 
 from __future__ import annotations
@@ -28,9 +29,10 @@ from evogen_dist.runlog import open_run
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 RESULTS = ROOT / "bench" / "results" / "styles.json"
-FIGURE = Path("docs/img/atlas/quadruped.png")  # relative to ROOT, as README links it
+FIGURES = Path("docs/img/atlas")  # CREATURE.png, relative to ROOT as README links them
 MARKERS = readme.markers("styles")
-ORDER = ("walk", "trot", "pace", "bound", "pronk")  # the table's; other styles after these
+ORDER = ("walk", "trot", "pace", "bound", "pronk", "tripod", "ripple", "wave")  # the tables'
+CREATURES = ("quadruped", "hexapod", "biped_ball")  # the section's order; others after these
 
 
 def finished(paths: list[Path]) -> tuple[list[Path], list[Path]]:
@@ -82,50 +84,74 @@ def pattern(point: dict) -> str:
     return point["pattern"]
 
 
-def block(saved: dict) -> str:
-    """README's section: how the runs were made, the table, the two figures."""
-    points, figure = saved["points"], Path(saved["figure"])
+def part(atlas: dict) -> list[str]:
+    """README's lines for one creature: how its runs were made, the table, the two figures."""
+    points, figure = atlas["points"], Path(atlas["figure"])
     diagrams = figure.with_name(f"{figure.stem}_footfall{figure.suffix}")
     passed = sum(p["passed"] for p in points)
     agreed = sum(bool(p["agreed"]) for p in points)
     left_out = (f" Not finished when this was made, left out: "
-                f"{', '.join(f'`{Path(p).name}`' for p in saved['left_out'])}."
-                if saved["left_out"] else "")
+                f"{', '.join(f'`{Path(p).name}`' for p in atlas['left_out'])}."
+                if atlas["left_out"] else "")
+    return [
+        f"### The {atlas['creature']}", "",
+        f"Each row: `mpirun -n {atlas['ranks']} {atlas['how']}` (the runs' own command "
+        f"lines; {len(points)} runs). {passed}/{len(points)} pass the test; "
+        f"{agreed}/{len(points)} are classified as the style asked for.{left_out}", "",
+        table(points), "",
+        "Cost of transport against speed, one curve per style; filled: classified as asked, "
+        "cross: failed the test, grey tick: the target speed:", "",
+        f"![gait atlas of the {atlas['creature']}]({figure.as_posix()})", "",
+        "The footfall of each style, the run nearest the middle of its speeds:", "",
+        f"![footfall diagrams of the {atlas['creature']}]({diagrams.as_posix()})", ""]
+
+
+def block(saved: dict) -> str:
+    """README's section: what each row is, then a part per creature."""
     return "\n".join([
         MARKERS[0], "## Styles on request: a gait atlas", "",
-        f"Each row: `mpirun -n {saved['ranks']} {saved['how']}` (the runs' own command "
-        f"lines; {len(points)} runs), then the 60 s test of the run's gait as `evogen-analyze "
-        "test RUN.h5` does it (pass: no fall, at least 90 % of the target speed, sideways "
-        "drift <= 0.25 of the distance, yaw within 45°) and the footfall pattern of that "
-        "replay ([docs/analysis.md](docs/analysis.md#atlas-cost-of-transport-against-speed-"
-        f"one-curve-per-style)). {passed}/{len(points)} pass the test; {agreed}/{len(points)} "
-        f"are classified as the style asked for.{left_out} Made by `{saved['made_by']}` on "
-        f"{saved['date']}.", "", table(points), "",
-        "Cost of transport against speed, one curve per style (after Hoyt and Taylor 1981, "
-        "whose horses have an energy-optimal speed in each gait); filled: classified as "
-        "asked, cross: failed the test, grey tick: the target speed:", "",
-        f"![gait atlas]({figure.as_posix()})", "",
-        "The footfall of each style, the run nearest the middle of its speeds:", "",
-        f"![footfall diagrams]({diagrams.as_posix()})", MARKERS[1]])
+        "Each row is a run learned with a style fixed (`style.mode=constraint`) and a target "
+        "speed, then the 60 s test of the run's gait as `evogen-analyze test RUN.h5` does it "
+        "(pass: no fall, at least 90 % of the target speed, sideways drift <= 0.25 of the "
+        "distance, yaw within 45°) and the footfall pattern of that replay "
+        "([docs/analysis.md](docs/analysis.md#atlas-cost-of-transport-against-speed-"
+        "one-curve-per-style)). The atlases plot cost of transport against speed, one curve "
+        "per style, after Hoyt and Taylor (1981), whose horses have an energy-optimal speed "
+        f"in each gait. Made by `{saved['made_by']}` on {saved['date']}.", "",
+        *[line for atlas in saved["creatures"] for line in part(atlas)], MARKERS[1]])
 
 
-def measure(paths: list[str], seconds: str, figure: Path) -> dict:
-    """The atlas of the finished runs among `paths` (files, or folders of *.h5), and how it
-    was made."""
+def creature_of(path: Path) -> str:
+    """The run's creature: the built-in's name, or the MJCF file's stem."""
+    cfg = config(open_run(path)).creature
+    return Path(cfg.path).stem if cfg.name == "mjcf" else str(cfg.name)
+
+
+def measure(paths: list[str], seconds: str, figures: Path) -> dict:
+    """The atlas of each creature's finished runs among `paths` (files, or folders of *.h5),
+    drawn into figures/CREATURE.png, and how it was made."""
     explicit, found = find_run_files(paths)
     done, left_out = finished([*explicit, *found])
-    done.sort(key=lambda path: order(config(open_run(path)).style.name))  # the legend's
     if not done:
         raise SystemExit("no finished run among the files given")
-    atlas = subprocess.run([str(BIN / "evogen-analyze"), "atlas", *map(str, done), "-o",
-                            str(ROOT / figure), "--seconds", seconds, "--json"],
-                           capture_output=True, text=True)
-    if atlas.returncode != 0:
-        raise SystemExit(f"evogen-analyze atlas exited {atlas.returncode}: "
-                         f"{atlas.stderr.strip()[-300:]}")
-    return {"points": json.loads(atlas.stdout), "figure": figure.as_posix(),
-            "left_out": [str(p) for p in left_out], "how": how_learned(done),
-            "ranks": open_run(done[0]).header.n_ranks,
+    creatures = sorted({creature_of(p) for p in done},
+                       key=lambda c: (CREATURES.index(c) if c in CREATURES else len(CREATURES), c))
+    atlases = []
+    for creature in creatures:
+        runs = sorted((p for p in done if creature_of(p) == creature),  # the legend's order
+                      key=lambda path: order(config(open_run(path)).style.name))
+        figure = figures / f"{creature}.png"
+        atlas = subprocess.run([str(BIN / "evogen-analyze"), "atlas", *map(str, runs), "-o",
+                                str(ROOT / figure), "--seconds", seconds, "--json"],
+                               capture_output=True, text=True)
+        if atlas.returncode != 0:
+            raise SystemExit(f"evogen-analyze atlas exited {atlas.returncode}: "
+                             f"{atlas.stderr.strip()[-300:]}")
+        atlases.append({"creature": creature, "points": json.loads(atlas.stdout),
+                        "figure": figure.as_posix(), "how": how_learned(runs),
+                        "ranks": open_run(runs[0]).header.n_ranks,
+                        "left_out": [str(p) for p in left_out if creature_of(p) == creature]})
+    return {"creatures": atlases,
             "made_by": " ".join(["python bench/styles.py", *sys.argv[1:]]),
             "date": datetime.now(timezone.utc).strftime("%Y-%m-%d")}
 
@@ -136,9 +162,9 @@ def main() -> None:
     parser.add_argument("--seconds", default="60", help="the test's length, s (60)")
     parser.add_argument("--out", type=Path, default=RESULTS,
                         help=f"the points JSON (default {RESULTS.relative_to(ROOT)})")
-    parser.add_argument("--figure", type=Path, default=FIGURE,
-                        help=f"the atlas, relative to the checkout (default {FIGURE}); its "
-                             "footfall diagrams beside it")
+    parser.add_argument("--figures", type=Path, default=FIGURES,
+                        help=f"the atlases' folder, relative to the checkout (default "
+                             f"{FIGURES}): CREATURE.png and CREATURE_footfall.png")
     parser.add_argument("--table-only", action="store_true",
                         help="README's section from --out")
     parser.add_argument("--no-readme", action="store_true")
@@ -148,7 +174,7 @@ def main() -> None:
     elif not args.runs:
         parser.error("expected run files (or --table-only)")
     else:
-        saved = measure(args.runs, args.seconds, args.figure)
+        saved = measure(args.runs, args.seconds, args.figures)
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(saved, indent=1))
     if not args.no_readme:

@@ -81,28 +81,35 @@ def test_the_atlas_is_the_test_of_each_run_grouped_by_style(run_dir, tmp_path):
 
 @pytest.mark.integration
 def test_the_styles_table_is_the_atlas_of_the_finished_runs(run_dir, tmp_path):
-    out, figure = tmp_path / "styles.json", tmp_path / "img" / "atlas.png"
+    out, figures = tmp_path / "styles.json", tmp_path / "img"
     proc = subprocess.run([sys.executable, str(ROOT / "bench" / "styles.py"),
-                           str(run_dir / "pace.h5"), str(run_dir / "trot.h5"), "--seconds",
-                           SECONDS, "--no-readme", "--out", str(out), "--figure", str(figure)],
+                           str(run_dir / "hexapod.h5"), str(run_dir / "pace.h5"),
+                           str(run_dir / "trot.h5"), "--seconds", SECONDS, "--no-readme",
+                           "--out", str(out), "--figures", str(figures)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     saved = json.loads(out.read_text())
-    # walk trot pace bound pronk: the legend's order and the table's, whatever the command's
-    assert [Path(p["file"]).name for p in saved["points"]] == ["trot.h5", "pace.h5"]
-    assert saved["left_out"] == [] and saved["ranks"] == 1
-    assert "style=… " in saved["how"] and "cost.target_speed_bl=…" in saved["how"]
-    assert "cost.distance=steady" in saved["how"] and "run.path" not in saved["how"]
+    # a part per creature, the quadruped's first; in each, the legend's order and the
+    # table's (walk trot pace bound pronk), whatever the command's
+    quadruped, hexapod = saved["creatures"]
+    assert (quadruped["creature"], hexapod["creature"]) == ("quadruped", "hexapod")
+    assert [Path(p["file"]).name for p in quadruped["points"]] == ["trot.h5", "pace.h5"]
+    assert [Path(p["file"]).name for p in hexapod["points"]] == ["hexapod.h5"]
+    assert quadruped["left_out"] == [] and quadruped["ranks"] == 1
+    assert "style=… " in quadruped["how"] and "cost.target_speed_bl=…" in quadruped["how"]
+    assert "cost.distance=steady" in quadruped["how"] and "run.path" not in quadruped["how"]
+    assert proc.stdout.index("### The quadruped") < proc.stdout.index("### The hexapod")
     rows = [line for line in proc.stdout.splitlines() if line.startswith("| trot")
             or line.startswith("| pace")]
     assert [row.split(" | ")[0] for row in rows] == ["| trot", "| pace"]
-    for row, p in zip(rows, saved["points"]):
+    for row, p in zip(rows, quadruped["points"]):
         cells = row.strip("| ").split(" | ")
         assert cells[1:4] == [f"{p['target_speed_bl_s']:.1f}", f"{p['speed_bl_s']:.2f}",
                               f"{p['speed_m_s']:.2f}"]
         assert cells[-1] == ("pass" if p["passed"] else "**fail**")
-    assert_real_image(figure)
-    assert_real_image(figure.with_name("atlas_footfall.png"))
+    for creature in ("quadruped", "hexapod"):
+        assert_real_image(figures / f"{creature}.png")
+        assert_real_image(figures / f"{creature}_footfall.png")
 
 
 @pytest.mark.integration
