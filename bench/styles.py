@@ -134,23 +134,24 @@ def measure(paths: list[str], seconds: str, figures: Path) -> dict:
     done, left_out = finished([*explicit, *found])
     if not done:
         raise SystemExit("no finished run among the files given")
-    creatures = sorted({creature_of(p) for p in done},
-                       key=lambda c: (CREATURES.index(c) if c in CREATURES else len(CREATURES), c))
+    creature = {p: creature_of(p) for p in [*done, *left_out]}
+    style = {p: config(open_run(p)).style.name for p in done}
     atlases = []
-    for creature in creatures:
-        runs = sorted((p for p in done if creature_of(p) == creature),  # the legend's order
-                      key=lambda path: order(config(open_run(path)).style.name))
-        figure = figures / f"{creature}.png"
+    for name in sorted({creature[p] for p in done}, key=lambda c: (
+            CREATURES.index(c) if c in CREATURES else len(CREATURES), c)):
+        runs = sorted((p for p in done if creature[p] == name),  # the legend's order
+                      key=lambda p: order(style[p]))
+        figure = figures / f"{name}.png"
         atlas = subprocess.run([str(BIN / "evogen-analyze"), "atlas", *map(str, runs), "-o",
                                 str(ROOT / figure), "--seconds", seconds, "--json"],
                                capture_output=True, text=True)
         if atlas.returncode != 0:
             raise SystemExit(f"evogen-analyze atlas exited {atlas.returncode}: "
                              f"{atlas.stderr.strip()[-300:]}")
-        atlases.append({"creature": creature, "points": json.loads(atlas.stdout),
+        atlases.append({"creature": name, "points": json.loads(atlas.stdout),
                         "figure": figure.as_posix(), "how": how_learned(runs),
                         "ranks": open_run(runs[0]).header.n_ranks,
-                        "left_out": [str(p) for p in left_out if creature_of(p) == creature]})
+                        "left_out": [str(p) for p in left_out if creature[p] == name]})
     return {"creatures": atlases,
             "made_by": " ".join(["python bench/styles.py", *sys.argv[1:]]),
             "date": datetime.now(timezone.utc).strftime("%Y-%m-%d")}

@@ -7,6 +7,7 @@ reset before each episode, and nothing depends on the batch, the order or the pr
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -111,19 +112,21 @@ class Evaluator:
         self.cfg = cfg
         self.creature = creature
         self.genome_map: GenomeMap = build_genome_map(creature, cfg.sharing, cfg.feedback)
-        # With a style's footfall term the model has contact sensors on the feet (stance.py);
-        # they leave the physics bitwise the same.
-        styled = cfg.style.name != "none" and cfg.cost.w_footfall != 0
-        sensed = [footfall_target(creature, cfg.style.name) if styled else
-                  (creature.model(), None) for _ in range(cfg.sim.threads)]
-        self.model, self.feet = sensed[0]
+        self.model = creature.model()  # also the validation replays', which read no sensors
+        # With a style's footfall term the learning simulators' models have contact sensors on
+        # the feet (stance.py); they leave the physics bitwise the same.
+        self.feet: FootfallTarget | None = None
+        learning = self.model
+        if cfg.style.name != "none" and cfg.cost.w_footfall != 0:
+            learning, self.feet = footfall_target(creature, cfg.style.name)
         self.reflex = (Reflex.of(creature, self.model, cfg.feedback)
                        if self.genome_map.has_feedback else None)
         dt = self.model.opt.timestep
         self.simulators = [
-            build_simulator(cfg, model, root_qposadr=creature.root_qposadr,
-                            standing_height=creature.standing_height, feet=feet)
-            for model, feet in sensed
+            build_simulator(cfg, learning if i == 0 else copy.copy(learning),
+                            root_qposadr=creature.root_qposadr,
+                            standing_height=creature.standing_height, feet=self.feet)
+            for i in range(cfg.sim.threads)
         ]
         self.n_steps = max(1, round(cfg.sim.duration / dt))
         self.episodes = self._plan_episodes(dt)

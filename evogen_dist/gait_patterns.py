@@ -135,6 +135,12 @@ def style_lags(name: str, n_legs: int) -> dict[str, float] | None:
     return next((dict(t.lags) for t in TEMPLATES.get(n_legs, ()) if t.name == name), None)
 
 
+def style_min_duty(name: str, n_legs: int) -> float | None:
+    """The least mean duty factor the style `name` of a body of n_legs legs asks for (walks:
+    the template's, as the classifier's), else None."""
+    return next((t.min_duty for t in TEMPLATES.get(n_legs, ()) if t.name == name), None)
+
+
 def style_names(n_legs: int) -> list[str]:
     """The styles defined for bodies of n_legs legs."""
     names = dict.fromkeys(t.name for t in TEMPLATES.get(n_legs, ()))

@@ -20,14 +20,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 from numpy.typing import NDArray
 
-from evogen_dist.stance import FootfallTarget, footfall_error
+if TYPE_CHECKING:
+    from evogen_dist.stance import FootfallTarget
 
 FULLPHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
 _YAW_MARGIN = 1e-6  # rad beyond yaw_limit before an episode stops (see Simulator._turned)
@@ -75,6 +76,14 @@ def wrap(angles: NDArray) -> NDArray:
     return angles - 2.0 * np.pi * np.round(angles / (2.0 * np.pi))
 
 
+def whole_periods(steps: int, dt: float, period: float | None) -> tuple[int, float]:
+    """(k, steps per period): the most whole gait periods of `period` s that fit in the
+    second half of an episode of `steps` steps of dt s (k = 0 without a period, or with one
+    shorter than a step)."""
+    per = 0.0 if period is None else period / dt
+    return (int(0.5 * steps // per) if per >= 1 else 0), per
+
+
 def period_trend(values: NDArray, dt: float, period: float | None) -> float:
     """Units of values per s: the trend of values (S,) (a change from the start, after each
     step of dt s) without the swing within a stride: the mean over the last gait period minus
@@ -85,8 +94,7 @@ def period_trend(values: NDArray, dt: float, period: float | None) -> float:
     episode's length.
     """
     steps = len(values)
-    per = 0 if period is None else period / dt  # steps per period
-    k = int(0.5 * steps // per) if per >= 1 else 0
+    k, per = whole_periods(steps, dt, period)
     if k == 0:
         return float(values[-1] / (steps * dt))
     window, shift = round(per), round(k * per)
@@ -442,7 +450,7 @@ class Simulator:
             work=self._work(initial_state, ctrl[:end], states[:end]) if self.work else math.nan,
             simulated=simulated,
             footfall=(math.nan if contact is None else
-                      footfall_error(contact[:end], dt, period, self.feet)),
+                      self.feet.error(contact[:end], dt, period)),
         )
 
     def _yaw_change(self, initial_state: NDArray, states: NDArray) -> NDArray:

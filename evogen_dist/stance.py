@@ -38,9 +38,10 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.config import ConfigError
 from evogen_dist.creatures import Creature
-from evogen_dist.gait_patterns import TEMPLATES, leg_places, leg_roles, style_lags
+from evogen_dist.gait_patterns import style_min_duty
+from evogen_dist.rollout import whole_periods
+from evogen_dist.styles import role_lags
 
 DUTY_MARGIN = 0.05  # a walk's mean duty factor is asked to exceed its floor by this much
 _FOUND = 1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)
@@ -67,19 +68,17 @@ class FootfallTarget:
         found = sensordata[..., self.sensors]
         return (found > 0) & (sensordata[..., self.sensors + 1] <= 0.0)
 
+    def error(self, contact: NDArray[np.bool_], dt: float, period: float | None) -> float:
+        """footfall_error of contact (S, F) at steps of dt s, of a gait with `period` s."""
+        return footfall_error(contact, dt, period, self)
+
 
 def footfall_target(creature: Creature, style: str) -> tuple[mujoco.MjModel, FootfallTarget]:
     """The creature's model with a contact sensor on each foot of a leg with a role, and the
-    pattern of style `style` (a name of gait_patterns) for those feet; ConfigError if the
-    creature's legs have no roles or there is no such style for them (styles.resolve checks
-    the same first)."""
+    pattern of style `style` (a name of gait_patterns) for those feet; ConfigError as
+    styles.role_lags."""
     model = creature.model()
-    roles, why = leg_roles(leg_places(model, creature.legs, creature.joint_names,
-                                      creature.init_qpos))
-    lags = None if roles is None else style_lags(style, len(roles))
-    if lags is None:
-        raise ConfigError(f"style.name={style}: no footfall pattern for this creature's legs"
-                          + (f": {why}" if why else ""))
+    roles, lags = role_lags(creature, style)
     spec = mujoco.MjSpec.from_string(creature.xml, assets=creature.assets)
     spec.assets = creature.assets
     legs = sorted(roles.values())
@@ -95,11 +94,9 @@ def footfall_target(creature: Creature, style: str) -> tuple[mujoco.MjModel, Foo
     first = model.nsensor
     sensors = sensed.sensor_adr[first:first + len(legs)].astype(np.int_)
     role_of = {i: role for role, i in roles.items()}
-    min_duty = next((t.min_duty for t in TEMPLATES.get(len(roles), ()) if t.name == style),
-                    None)
     return sensed, FootfallTarget(sensors=sensors,
                                   lags=np.array([lags[role_of[leg]] for leg in legs]),
-                                  min_duty=min_duty)
+                                  min_duty=style_min_duty(style, len(roles)))
 
 
 def footfall_error(contact: NDArray[np.bool_], dt: float, period: float | None,
@@ -108,8 +105,7 @@ def footfall_error(contact: NDArray[np.bool_], dt: float, period: float | None,
     foot's floor contact at S physics steps of dt s, of a gait with `period` s. 1 when the
     episode's second half holds no whole period."""
     steps = len(contact)
-    per = 0.0 if period is None else period / dt
-    k = int(0.5 * steps // per) if per >= 1 else 0
+    k, per = whole_periods(steps, dt, period)
     if k == 0:
         return 1.0
     window = contact[steps - round(k * per):]

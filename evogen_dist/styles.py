@@ -39,9 +39,9 @@ from evogen_dist.creatures import Creature, build_creature
 from evogen_dist.gait_patterns import leg_places, leg_roles, style_lags, style_names
 
 
-def phase_offsets(creature: Creature, name: str, reference: str | None) -> dict[str, float]:
-    """leg -> rad, the phase offset of every leg but `reference` (None: the first leg) that
-    gives the style `name`; ConfigError if the creature's legs have no roles or no such style."""
+def role_lags(creature: Creature, name: str) -> tuple[dict[str, int], dict[str, float]]:
+    """(role -> index into creature.legs, role -> touchdown lag of the style `name`, a
+    fraction of a stride); ConfigError if the creature's legs have no roles or no such style."""
     places = leg_places(creature.model(), creature.legs, creature.joint_names,
                         creature.init_qpos)
     roles, why = leg_roles(places)
@@ -51,6 +51,13 @@ def phase_offsets(creature: Creature, name: str, reference: str | None) -> dict[
     if lags is None:
         raise ConfigError(f"style.name: expected one of {', '.join(style_names(len(roles)))} "
                           f"for a creature with {len(roles)} legs, got {name!r}")
+    return roles, lags
+
+
+def phase_offsets(creature: Creature, name: str, reference: str | None) -> dict[str, float]:
+    """leg -> rad, the phase offset of every leg but `reference` (None: the first leg) that
+    gives the style `name`; ConfigError if the creature's legs have no roles or no such style."""
+    roles, lags = role_lags(creature, name)
     role_of = {creature.legs[i].name: role for role, i in roles.items()}
     reference = reference or creature.legs[0].name
     if reference not in role_of:
