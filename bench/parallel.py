@@ -30,10 +30,11 @@
 
 4. The master's own work per generation, as a function of popsize P: the driver's ask ->
    tell -> RunWriter.append in one process on the real Master, with random costs (no
-   evaluation): the append as the driver makes it (wait=False, after a 50 ms pause that
-   stands for the next generation's evaluation, so what is measured is the call and
-   whatever of the previous commit the pause did not hide) and, for comparison, durable on
-   the master's path (wait=True, as before the writer thread).
+   evaluation). As the driver makes it, the append (wait=False) and the progress line come
+   once the next generation is handed out, while the ranks evaluate, so only ask and tell
+   count (the append is timed, after a 50 ms pause that stands for the evaluation, and
+   reported beside); for comparison, a durable append on the master's path (wait=True, as
+   before the writer thread) counts with them.
 
 From 3 and 4, on paper: with one candidate per rank (P = N) and synchronous generations,
 a generation takes t_eval + S(P) + D(N); N ranks are kept >= 90 % busy while
@@ -234,10 +235,11 @@ class _NoCluster:
 
 def master_work(scratch: Path, *, overlapped: bool, generations: int = 12
                 ) -> dict[int, dict[str, float]]:
-    """Median seconds per generation of the master's own work, per popsize: CMA-ES ask + tell
-    and RunWriter.append (durable; the best so far is derived from the rows, so every append
-    writes the same): overlapped as the driver makes it (wait=False, PAUSE_S after it for the
-    next generation's evaluation), or on the master's path (wait=True)."""
+    """Median seconds per generation of the master's own work on the generations' path, per
+    popsize: CMA-ES ask + tell, and RunWriter.append (durable; the best so far is derived from
+    the rows, so every append writes the same) only `on_path` (wait=True); overlapped as the
+    driver makes it, the append (wait=False, PAUSE_S after it for the next generation's
+    evaluation) runs while the ranks evaluate: timed, not counted."""
     from evogen_dist.driver import Master
     from evogen_dist.stopping import StopRequest
     from evogen_dist.schedule import make_es
@@ -282,7 +284,8 @@ def master_work(scratch: Path, *, overlapped: bool, generations: int = 12
         result[p] = {f"{k}_s": benchlib.median(v) for k, v in t.items()}
         # CMA-ES in CPU time (its wall time here includes other tenants' use of the core),
         # the append in wall time (it waits for the disk, or for the previous commit).
-        result[p]["typical_s"] = result[p]["cma_cpu_s"] + result[p]["append_s"]
+        result[p]["typical_s"] = result[p]["cma_cpu_s"] + (0.0 if overlapped
+                                                           else result[p]["append_s"])
         print(f"  master work, overlapped={overlapped}, popsize {p}: cma "
               f"{result[p]['cma_cpu_s'] * 1e3:.1f} ms CPU, append "
               f"{result[p]['append_s'] * 1e3:.2f} ms", file=sys.stderr)
@@ -398,7 +401,8 @@ def main() -> None:
             at_most=MASTER_SHARE_GOAL,
             how=("per generation: step of elapsed_s minus the busiest rank's summed "
                  "eval_time_s, summed over generations (ask, tell, the MPI traffic; the "
-                 "HDF5 commit overlaps the next generation)")),
+                 "run log's append and the progress line wait for the next generation to be "
+                 "handed out)")),
         benchlib.figure(
             "load imbalance, -n 2, early stop on", imbalance, unit="fraction",
             at_most=IMBALANCE_GOAL,

@@ -125,17 +125,20 @@ class Cluster:
     # -- populations -------------------------------------------------------------------------
     def evaluate(self, evaluate: Callable[[NDArray], Evaluation], genomes: NDArray | None,
                  generation: int, n_candidates: int, n_genes: int, n_terms: int, *,
-                 chunk: int = 1, timeout: float | None = None) -> Gathered | None:
+                 chunk: int = 1, timeout: float | None = None,
+                 meanwhile: Callable[[], None] | None = None) -> Gathered | None:
         """Collective: evaluate (P, D) genomes of the master on every rank (`map_rows`), in
         chunks of `chunk` candidates. Returns Gathered on the master, None elsewhere.
-        `generation` (0-based, as in the run file) only labels error messages."""
+        `generation` (0-based, as in the run file) only labels error messages; `meanwhile`
+        as map_rows'."""
         def rows_of(genomes: NDArray) -> NDArray:
             result = evaluate(genomes)
             return np.column_stack([result.costs, result.terms, result.diverged, result.fell,
                                     result.distance, result.eval_time_s])
 
         mapped = self.map_rows(rows_of, genomes, n_candidates, n_genes, 5 + n_terms,
-                               chunk=chunk, timeout=timeout, label=f"generation {generation}")
+                               chunk=chunk, timeout=timeout, label=f"generation {generation}",
+                               meanwhile=meanwhile)
         if mapped is None:
             return None
         rows, rank = mapped
@@ -146,13 +149,17 @@ class Cluster:
 
     def map_rows(self, function: Callable[[NDArray], NDArray], items: NDArray | None,
                  n_items: int, item_width: int, width: int, *, chunk: int = 1,
-                 timeout: float | None = None, label: str = "") -> tuple[NDArray, NDArray] | None:
+                 timeout: float | None = None, label: str = "",
+                 meanwhile: Callable[[], None] | None = None) -> tuple[NDArray, NDArray] | None:
         """Collective: send items (n, item_width) float64 from the master to every rank,
         apply function ((k, item_width) -> (k, width) float64) to chunks of `chunk` of them
         handed out as ranks finish (workqueue.py), gather the rows. Returns rows (n, width)
         and each item's rank (n,) on the master, None elsewhere. `label` ("generation 3")
         begins error messages. On the master, `timeout` (s from the call) bounds the wait for
-        every rank's answers."""
+        every rank's answers, and `meanwhile()` runs on this thread once every rank has work
+        (with one rank, before its own): the master's other business, off the ranks' path.
+        Its exception is raised once the ranks have answered, so that the exchange ends as
+        usual (after a silent rank's RankUnresponsive, though, which aborts the job)."""
         started = time.monotonic()
         items = (np.ascontiguousarray(items, dtype=np.float64) if self.is_master
                  else np.empty((n_items, item_width)))
@@ -167,22 +174,28 @@ class Cluster:
         rows = np.empty((n_items, width))
         rank = np.zeros(n_items, dtype=np.int32)
         if self.size == 1:
+            failed = _attempt(meanwhile)
             error = _apply(function, items, 0, label, rows)
+            if failed is not None:
+                raise failed
             if error is not None:
                 raise EvaluationFailed(f"rank 0: {error}")
         else:
             deadline = None if timeout is None else started + timeout
-            self._share(function, items, label, chunk, rows, rank, deadline, started)
+            self._share(function, items, label, chunk, rows, rank, deadline, started,
+                        meanwhile)
             MPI.Request.Waitall(sent)  # complete: every worker answered, so it took them
         return rows, rank
 
     def _share(self, function: Callable[[NDArray], NDArray], items: NDArray, label: str,
                chunk: int, rows: NDArray, rank: NDArray,
-               deadline: float | None, started: float) -> None:
+               deadline: float | None, started: float,
+               meanwhile: Callable[[], None] | None) -> None:
         """Master: hand the chunks of the queue out to the workers (this thread, the only one
         that calls MPI: MPI_THREAD_FUNNELED is enough) while a second thread evaluates chunks
-        of the same queue; fill rows (n, width) and rank (n,). Raises EvaluationFailed for
-        the lowest failing rank, RankUnresponsive for a rank silent past `deadline`."""
+        of the same queue; fill rows (n, width) and rank (n,); run meanwhile() once every
+        rank has work. Raises RankUnresponsive for a rank silent past `deadline`, then
+        meanwhile's exception, then EvaluationFailed for the lowest failing rank."""
         queue = WorkQueue(len(items), chunk, self.size - 1)
         outcome = _Outcome()
         released: set[int] = set()
@@ -194,6 +207,7 @@ class Cluster:
                                args=(function, items, label, queue, rows, rank, outcome))
         own.start()
         try:
+            failed = _attempt(meanwhile)
             self._hand_out(queue, rows, rank, outcome, deadline, chunk, released, own)
         finally:
             queue.stop()  # nothing is left to hand out, unless a rank fell silent
@@ -204,6 +218,8 @@ class Cluster:
             raise RankUnresponsive(
                 f"rank {outcome.silent} on host {self.hosts[outcome.silent]} has not "
                 f"answered for {time.monotonic() - started:.0f} s")
+        if failed is not None:
+            raise failed
         if outcome.failures:
             first = min(outcome.failures)
             raise EvaluationFailed(f"rank {first}: {outcome.failures[first]}")
@@ -324,6 +340,16 @@ def _evaluate_own(function: Callable[[NDArray], NDArray], items: NDArray, label:
     except BaseException as exc:  # raised again by the master's MPI thread
         outcome.crashed = exc
         queue.stop()
+
+
+def _attempt(action: Callable[[], None] | None) -> Exception | None:
+    """Run action() if given; its exception, returned instead of raised, or None."""
+    try:
+        if action is not None:
+            action()
+    except Exception as exc:
+        return exc
+    return None
 
 
 def _apply(function: Callable[[NDArray], NDArray], items: NDArray, first: int, label: str,

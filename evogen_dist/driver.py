@@ -6,7 +6,11 @@ Master (rank 0):
     while not stopped:
         X = es.ask()                           # (P, D) genomes in [0, 1]
         costs, terms = cluster.evaluate(X)     # every rank simulates chunks as it finishes
-        es.tell(X, costs); log.append(X, costs, terms, ...)   # written while X+1 evaluates
+        es.tell(X, costs)                      # logged while X+1 evaluates (below)
+
+A generation's rows go to the run log, and its progress line to the log, once the next
+generation is handed out (Cluster.map_rows' `meanwhile`), so that the ranks do not wait for
+them: the master's serial work between two generations is CMA-ES's tell and ask.
 
 Resume replays the logged generations through the same loop: CMA-ES is recreated from config
 and seed, each asked population is checked against the logged one, and the logged costs are
@@ -24,6 +28,7 @@ import logging
 import math
 import sys
 import time
+from collections.abc import Callable
 from datetime import datetime, timezone
 
 import cma
@@ -34,7 +39,7 @@ from evogen_dist import __version__, config as config_module, protocol
 from evogen_dist.cluster import Cluster, EvaluationFailed, Gathered, RankUnresponsive
 from evogen_dist.config import Config
 from evogen_dist.creatures import build_creature
-from evogen_dist.evaluate import Evaluator
+from evogen_dist.evaluate import Evaluation, Evaluator
 from evogen_dist.gait_choice import GaitChoice, Validation, choose_gait, steer_time
 from evogen_dist.progress import Progress, describe_legs
 from evogen_dist.resume import check_replayed, check_resumable
@@ -123,15 +128,16 @@ class Master:
         reflex = self.evaluator.reflex
         return {} if reflex is None else reflex.record(self.evaluator.genome_map.to_gains(genome))
 
-    def evaluate(self, genomes: NDArray, generation: int) -> Gathered:
+    def evaluate(self, genomes: NDArray, generation: int,
+                 meanwhile: Callable[[], None] | None = None) -> Gathered:
         """Collective: every rank evaluates chunks of genomes (P, D) as it finishes the last,
         within the watchdog's bound (cluster.watchdog_*: the floor, or the factor times the slowest
-        generation so far)."""
+        generation so far); meanwhile() runs on the master once every rank has work."""
         chunk = self.evaluator.chunk
         protocol.request_evaluation(self.cluster, generation, len(genomes), chunk)
         return self.cluster.evaluate(self.evaluator.evaluate, genomes, generation,
                                      len(genomes), self.n_genes, self.n_terms, chunk=chunk,
-                                     timeout=self.watchdog())
+                                     timeout=self.watchdog(), meanwhile=meanwhile)
 
     def watchdog(self, work: float = 1.0) -> float:
         """s, how long the master waits for the ranks' answers to a collective that is
@@ -159,9 +165,12 @@ class Master:
         generation, evaluations = 0, 0
         reason = "max_generations"
         history: list[Generation] = []  # every generation so far, for choosing the gait
+        # the last generation's logging, done while the next one evaluates, or by _now
+        unlogged: Callable[[], None] | None = None
         while generation < o.max_generations:
             if generation == switch > 0:
                 es = make_es(cfg, genome_map, restart, after=es)
+                unlogged = _now(unlogged)  # the lines in order
                 log.info("generation %d: the joints' own deviations from the mirrored gait "
                          "are searched from here (sharing.prior=mirrored)", generation)
             if es.stop():
@@ -170,6 +179,7 @@ class Master:
                     break
                 restart += 1
                 es = make_es(cfg, genome_map, restart, held=generation < switch)
+                unlogged = _now(unlogged)
                 log.info("restart %d (seed %d)", restart, pycma_seed(cfg.seed, restart))
             asked = es.ask()
             candidates = np.array(asked)
@@ -182,7 +192,8 @@ class Master:
                 evaluations += len(candidates)
                 continue
             started = time.perf_counter()
-            gathered = self.evaluate(candidates, generation)
+            gathered = self.evaluate(candidates, generation, meanwhile=unlogged)
+            unlogged = None
             ev = gathered.evaluation
             es.tell(asked, ev.costs.tolist())
             wall = time.perf_counter() - started
@@ -192,14 +203,13 @@ class Master:
                 fell=ev.fell, distance=ev.distance, eval_time_s=ev.eval_time_s,
                 rank=gathered.rank, mean=np.asarray(es.gp.pheno(es.mean), dtype=np.float64),
                 sigma=float(es.sigma), wall_time_s=wall, elapsed_s=progress.elapsed())
-            writer.append(record, wait=False)  # its fsyncs overlap the next generation
             history.append(record)
-            best_cost = writer.best.cost if writer.best is not None else math.inf
-            log.info(progress.line(generation, evaluations + len(candidates), ev,
-                                   float(es.sigma), best_cost, wall))
+            unlogged = self._logging(writer, progress, record, generation,
+                                     evaluations + len(candidates), ev)
             generation += 1
             evaluations += len(candidates)
             if self.stop.signal_name:
+                unlogged = _now(unlogged)
                 writer.set_status("interrupted", f"{self.stop.signal_name} after generation "
                                   f"{generation - 1}; continue with resume={writer.path}")
                 log.warning("%s: stopped after generation %d; continue with: evogen-dist "
@@ -211,6 +221,7 @@ class Master:
             if o.max_wall_time and progress.elapsed() >= o.max_wall_time:
                 reason = "max_wall_time"
                 break
+        _now(unlogged)
         choice = self.choose_gait(history)
         if choice is not None:
             writer.set_gait(self.gait_record(choice,
@@ -218,6 +229,18 @@ class Master:
         writer.set_status("finished", reason)
         self.summary(writer, reason, choice)
         return EXIT_OK
+
+    @staticmethod
+    def _logging(writer: RunWriter, progress: Progress, record: Generation, generation: int,
+                 evaluations: int, ev: Evaluation) -> Callable[[], None]:
+        """What logs generation `generation` (`record`, after `evaluations` in all): its rows
+        appended (committed on the writer's thread, see docs/runlog.md) and its progress line."""
+        def log_it() -> None:
+            writer.append(record, wait=False)
+            best_cost = writer.best.cost if writer.best is not None else math.inf
+            log.info(progress.line(generation, evaluations, ev, record.sigma, best_cost,
+                                   record.wall_time_s))
+        return log_it
 
     def choose_gait(self, history: list[Generation]) -> GaitChoice | None:
         """The run's gait (evogen_dist/gait_choice.py), its validation replays spread over
@@ -273,6 +296,12 @@ class Master:
                      v.seconds, gait.passed, gait.replays)
         log.info("run file: %s", writer.path)
         log.info("analyse:  evogen-analyze summary %s", writer.path)
+
+
+def _now(unlogged: Callable[[], None] | None) -> None:
+    """Log a generation whose logging waits for the next one (Master._logging) at once."""
+    if unlogged is not None:
+        unlogged()
 
 
 def run_master(cfg: Config, cluster: Cluster, command: str, stop: StopRequest) -> int:

@@ -93,6 +93,70 @@ def test_progress_lines_and_summary(workdir):
     assert proc.stderr.strip() == ""  # nothing stray from the other ranks
 
 
+MEANWHILE = textwrap.dedent("""
+    import sys, time
+    from pathlib import Path
+    import numpy as np
+    from evogen_dist.cluster import Cluster
+    marker = Path(sys.argv[1])
+    cluster = Cluster()
+    items = np.arange(12.0).reshape(6, 2) if cluster.is_master else None
+
+    def double(part):
+        # A worker's chunk waits for the master's meanwhile() (at most 20 s), and gives
+        # wrong rows without it: meanwhile must run while the workers evaluate.
+        if not cluster.is_master:
+            deadline = time.monotonic() + 20
+            while not marker.exists() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            if not marker.exists():
+                return part * 0.0
+        return part * 2.0
+
+    def say(line):  # one write per line: the ranks share stdout
+        sys.stdout.write(line + "\\n")
+        sys.stdout.flush()
+
+    def report(rows, calls):
+        if cluster.is_master:
+            say(f"rows equal: {np.array_equal(rows[0], items * 2.0)} calls: {calls}")
+
+    calls = []
+    rows = cluster.map_rows(double, items, 6, 2, 2, meanwhile=lambda: (calls.append("first"),
+                                                                       marker.touch()))
+    report(rows, calls)
+
+    def failing():
+        calls.append("failing")
+        raise OSError(28, "injected by the test")
+
+    try:
+        cluster.map_rows(double, items, 6, 2, 2, meanwhile=failing)
+        say(f"not raised on rank {cluster.rank}")
+    except OSError as exc:
+        say(f"raised: {exc}")
+    report(cluster.map_rows(double, items, 6, 2, 2), calls)
+""")
+
+
+@pytest.mark.parametrize("ranks", [1, 2, 3])
+def test_the_masters_meanwhile_runs_while_the_ranks_evaluate_and_raises_after(workdir, ranks):
+    """Cluster.map_rows' meanwhile (the driver's logging of the last generation) runs once,
+    while the workers evaluate; its exception comes once every rank has answered, and the
+    next collective works."""
+    script = workdir / "meanwhile.py"
+    script.write_text(MEANWHILE)
+    marker = workdir / f"marker{ranks}"
+    proc = subprocess.run([str(BIN / "mpirun"), "-n", str(ranks), sys.executable, str(script),
+                           str(marker)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines.count("rows equal: True calls: ['first']") == 1, proc.stdout
+    assert lines.count("raised: [Errno 28] injected by the test") == 1, proc.stdout
+    assert sum(line.startswith("not raised on rank") for line in lines) == ranks - 1  # workers
+    assert lines.count("rows equal: True calls: ['first', 'failing']") == 1, proc.stdout
+
+
 FAULT = textwrap.dedent("""
     import sys
     from mpi4py import MPI
