@@ -52,8 +52,9 @@ _EVALUATED, _FAILED, _SKIPPED = 0, 1, 2  # what a worker's answer for a chunk sa
 # master's own thread evaluates and every worker holds its next chunk (WorkQueue.stocked),
 # since each poll takes the GIL from that thread's Python (at 0.5 ms throughout, the
 # master's own candidates took 15 % longer than a worker's; at 5 ms, 3 %); often otherwise,
-# when an answer taken in late would leave a rank idle.
-_POLL_S, _POLL_STOCKED_S = 0.0005, 0.005
+# when an answer taken in late would leave a rank idle; most often once the master's own
+# work is done, when it only waits (each poll a few us of its otherwise idle core).
+_POLL_S, _POLL_STOCKED_S, _POLL_DONE_S = 0.0005, 0.005, 0.0001
 _ABORT_PAUSE_S = 0.5  # s before MPI_Abort, for mpirun to forward the last line printed
 
 
@@ -259,8 +260,9 @@ class Cluster:
                         outcome.silent = min(w for w in workers if w not in released)
                         queue.stop()
                         return  # the master aborts the job: the pending receive goes with it
-                    time.sleep(_POLL_STOCKED_S if own.is_alive() and queue.stocked
-                               else _POLL_S)
+                    busy = own.is_alive()
+                    time.sleep(_POLL_DONE_S if not busy else
+                               _POLL_STOCKED_S if queue.stocked else _POLL_S)
                     idle += time.thread_time() - polled
                     continue
                 request = None
