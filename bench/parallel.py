@@ -1,6 +1,6 @@
 """Parallel: evals/s of real `mpirun -n 1` vs `-n 2` runs, the master's share, dispatch overhead.
 
-1. Scaling. Real runs of `evogen-dist` at the defaults with optimizer.max_generations=8,
+1. Scaling. Real runs of `evogen-dist` at the defaults with optimizer.max_generations=20,
    interleaved n1, n2, n1, n2 ... (each in a scratch directory). Both run the same populations
    (checked: the logged costs are bitwise equal). Evals/s counts the generation loop, the
    run file's elapsed_s at the last generation (start-up, Hydra, imports and model compilation
@@ -47,7 +47,7 @@ master's measured dispatch work for one worker, b = its CPU time at -n 2 (the ma
 the workers one after the other, so linear; the polling latency paid once). The
 oversubscribed medians (3b) measure the scheduler, not MPI, and give a pessimistic bound.
 
-    python bench/parallel.py [--pairs 2] [--generations 8]
+    python bench/parallel.py [--pairs 3] [--generations 20]
 """
 
 from __future__ import annotations
@@ -350,7 +350,7 @@ def ranks_kept_busy(masters: dict[str, dict[int, dict[str, float]]], disp: dict[
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--pairs", type=int, default=3, help="n1/n2 run pairs")
-    parser.add_argument("--generations", type=int, default=8)
+    parser.add_argument("--generations", type=int, default=20)  # as README's figures
     parser.add_argument("--dispatch-rounds", type=int, default=2)
     parser.add_argument("--ceiling-seconds", type=float, default=4.0,
                         help="length of each machine-ceiling measurement")
