@@ -118,7 +118,7 @@ class Evaluator:
         self.feet: FootfallTarget | None = None
         learning = self.model
         if cfg.style.name != "none" and cfg.cost.w_footfall != 0:
-            learning, self.feet = footfall_target(creature, cfg.style.name)
+            learning, self.feet = footfall_target(creature, self.model, cfg.style.name)
         self.reflex = (Reflex.of(creature, self.model, cfg.feedback)
                        if self.genome_map.has_feedback else None)
         dt = self.model.opt.timestep

@@ -60,7 +60,8 @@ class Episode:
     work: float  # J, integral of sum |actuator force x actuator velocity| dt until the end
     # (NaN if the Simulator was built with work=False)
     simulated: float  # s, simulated time (shorter than planned when stopped early)
-    # footfall error (stance.footfall_error) until the end, if the Simulator has feet; else NaN
+    # footfall error (stance.FootfallTarget.error) until the end, if the Simulator has feet;
+    # else NaN
     footfall: float = math.nan
 
 

@@ -69,16 +69,34 @@ class FootfallTarget:
         return (found > 0) & (sensordata[..., self.sensors + 1] <= 0.0)
 
     def error(self, contact: NDArray[np.bool_], dt: float, period: float | None) -> float:
-        """footfall_error of contact (S, F) at steps of dt s, of a gait with `period` s."""
-        return footfall_error(contact, dt, period, self)
+        """e in [0, 1] (plus a walk's duty shortfall; module docstring) of contact (S, F): each
+        foot's floor contact at S physics steps of dt s, of a gait with `period` s. 1 when the
+        episode's second half holds no whole period."""
+        steps = len(contact)
+        k, per = whole_periods(steps, dt, period)
+        if k == 0:
+            return 1.0
+        window = contact[steps - round(k * per):]
+        t = np.arange(steps - len(window), steps) * (2.0 * math.pi / per)  # rad of the stride
+        duty = window.mean(axis=0)  # (F,)
+        z = np.exp(1j * t) @ window / len(window)  # (F,) first harmonics
+        stepping = (duty > 0.0) & (duty < 1.0)
+        u = np.zeros(len(duty), dtype=np.complex128)
+        d = duty[stepping]
+        u[stepping] = (z[stepping] * math.pi / np.sin(math.pi * d)
+                       * np.exp(-2j * math.pi * (d / 2 + self.lags[stepping])))
+        error = 1.0 - float(abs(u.mean()))
+        if self.min_duty is not None:
+            error += max(0.0, self.min_duty + DUTY_MARGIN - float(duty.mean()))
+        return error
 
 
-def footfall_target(creature: Creature, style: str) -> tuple[mujoco.MjModel, FootfallTarget]:
-    """The creature's model with a contact sensor on each foot of a leg with a role, and the
-    pattern of style `style` (a name of gait_patterns) for those feet; ConfigError as
-    styles.role_lags."""
-    model = creature.model()
-    roles, lags = role_lags(creature, style)
+def footfall_target(creature: Creature, model: mujoco.MjModel, style: str
+                    ) -> tuple[mujoco.MjModel, FootfallTarget]:
+    """The creature's model (compiled: `model`) with a contact sensor on each foot of a leg
+    with a role, and the pattern of style `style` (a name of gait_patterns) for those feet;
+    ConfigError as styles.role_lags."""
+    roles, lags = role_lags(creature, model, style)
     spec = mujoco.MjSpec.from_string(creature.xml, assets=creature.assets)
     spec.assets = creature.assets
     legs = sorted(roles.values())
@@ -97,27 +115,3 @@ def footfall_target(creature: Creature, style: str) -> tuple[mujoco.MjModel, Foo
     return sensed, FootfallTarget(sensors=sensors,
                                   lags=np.array([lags[role_of[leg]] for leg in legs]),
                                   min_duty=style_min_duty(style, len(roles)))
-
-
-def footfall_error(contact: NDArray[np.bool_], dt: float, period: float | None,
-                   target: FootfallTarget) -> float:
-    """e in [0, 1] (plus a walk's duty shortfall; module docstring) of contact (S, F): each
-    foot's floor contact at S physics steps of dt s, of a gait with `period` s. 1 when the
-    episode's second half holds no whole period."""
-    steps = len(contact)
-    k, per = whole_periods(steps, dt, period)
-    if k == 0:
-        return 1.0
-    window = contact[steps - round(k * per):]
-    t = np.arange(steps - len(window), steps) * (2.0 * math.pi / per)  # rad of the stride
-    duty = window.mean(axis=0)  # (F,)
-    z = np.exp(1j * t) @ window / len(window)  # (F,) first harmonics
-    stepping = (duty > 0.0) & (duty < 1.0)
-    u = np.zeros(len(duty), dtype=np.complex128)
-    d = duty[stepping]
-    u[stepping] = (z[stepping] * math.pi / np.sin(math.pi * d)
-                   * np.exp(-2j * math.pi * (d / 2 + target.lags[stepping])))
-    error = 1.0 - float(abs(u.mean()))
-    if target.min_duty is not None:
-        error += max(0.0, target.min_duty + DUTY_MARGIN - float(duty.mean()))
-    return error

@@ -34,16 +34,19 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import mujoco
+
 from evogen_dist.config import Config, ConfigError
 from evogen_dist.creatures import Creature, build_creature
 from evogen_dist.gait_patterns import leg_places, leg_roles, style_lags, style_names
 
 
-def role_lags(creature: Creature, name: str) -> tuple[dict[str, int], dict[str, float]]:
+def role_lags(creature: Creature, model: mujoco.MjModel, name: str
+              ) -> tuple[dict[str, int], dict[str, float]]:
     """(role -> index into creature.legs, role -> touchdown lag of the style `name`, a
-    fraction of a stride); ConfigError if the creature's legs have no roles or no such style."""
-    places = leg_places(creature.model(), creature.legs, creature.joint_names,
-                        creature.init_qpos)
+    fraction of a stride), from the creature's compiled model; ConfigError if the creature's
+    legs have no roles or no such style."""
+    places = leg_places(model, creature.legs, creature.joint_names, creature.init_qpos)
     roles, why = leg_roles(places)
     if roles is None:
         raise ConfigError(f"style.name={name}: the creature's legs have no roles: {why}")
@@ -57,7 +60,7 @@ def role_lags(creature: Creature, name: str) -> tuple[dict[str, int], dict[str, 
 def phase_offsets(creature: Creature, name: str, reference: str | None) -> dict[str, float]:
     """leg -> rad, the phase offset of every leg but `reference` (None: the first leg) that
     gives the style `name`; ConfigError if the creature's legs have no roles or no such style."""
-    roles, lags = role_lags(creature, name)
+    roles, lags = role_lags(creature, creature.model(), name)
     role_of = {creature.legs[i].name: role for role, i in roles.items()}
     reference = reference or creature.legs[0].name
     if reference not in role_of:

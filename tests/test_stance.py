@@ -15,7 +15,7 @@ from evogen_dist import styles
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluator
 from evogen_dist.rollout import FULLPHYSICS
-from evogen_dist.stance import DUTY_MARGIN, FootfallTarget, footfall_error, footfall_target
+from evogen_dist.stance import DUTY_MARGIN, FootfallTarget, footfall_target
 
 DT = 0.004
 PERIOD = 0.4  # s: 100 steps a stride
@@ -36,31 +36,31 @@ def target(lags, min_duty=None):
 
 
 def test_the_style_itself_scores_near_zero_and_its_lags_shifted_score_more():
-    exact = footfall_error(pattern(TROT), DT, PERIOD, target(TROT))
+    exact = target(TROT).error(pattern(TROT), DT, PERIOD)
     assert exact < 1e-3
     # the same pattern, any start: only the lags between legs count
-    assert footfall_error(pattern(TROT + 0.37), DT, PERIOD, target(TROT)) < 1e-3
+    assert target(TROT).error(pattern(TROT + 0.37), DT, PERIOD) < 1e-3
     pace = np.array([0.0, 0.5, 0.0, 0.5])
-    shifted = [footfall_error(pattern(TROT + [0, 0, 0, d]), DT, PERIOD, target(TROT))
+    shifted = [target(TROT).error(pattern(TROT + [0, 0, 0, d]), DT, PERIOD)
                for d in (0.05, 0.1, 0.2, 0.5)]
     assert np.all(np.diff(shifted) > 0) and shifted[0] > exact
-    assert footfall_error(pattern(pace), DT, PERIOD, target(TROT)) > 0.4
+    assert target(TROT).error(pattern(pace), DT, PERIOD) > 0.4
 
 
 def test_a_double_step_scores_like_a_foot_that_never_steps():
     double = pattern(TROT, duty=0.2, stances=2)
-    assert footfall_error(double, DT, PERIOD, target(TROT)) > 0.95
+    assert target(TROT).error(double, DT, PERIOD) > 0.95
     front_double = pattern(TROT)
     front_double[:, :2] = double[:, :2]
-    assert footfall_error(front_double, DT, PERIOD, target(TROT)) == pytest.approx(0.5, abs=0.03)
+    assert target(TROT).error(front_double, DT, PERIOD) == pytest.approx(0.5, abs=0.03)
     standing = np.ones_like(double)
-    assert footfall_error(standing, DT, PERIOD, target(TROT)) == 1.0
+    assert target(TROT).error(standing, DT, PERIOD) == 1.0
 
 
 def test_a_walk_is_asked_for_its_duty_factor():
     walk = np.array([0.0, 0.5, 0.75, 0.25])
-    short = footfall_error(pattern(walk, duty=0.3), DT, PERIOD, target(walk, min_duty=0.5))
-    long = footfall_error(pattern(walk, duty=0.6), DT, PERIOD, target(walk, min_duty=0.5))
+    short = target(walk, min_duty=0.5).error(pattern(walk, duty=0.3), DT, PERIOD)
+    long = target(walk, min_duty=0.5).error(pattern(walk, duty=0.6), DT, PERIOD)
     assert long < 1e-3
     duty = pattern(walk, duty=0.3).mean()
     assert short == pytest.approx(0.5 + DUTY_MARGIN - duty, abs=1e-3)
@@ -70,9 +70,9 @@ def test_only_whole_periods_of_the_second_half_count():
     contact = pattern(TROT)
     half = len(contact) // 2
     contact[:half] = True  # the start: standing
-    assert footfall_error(contact, DT, PERIOD, target(TROT)) < 1e-3
-    assert footfall_error(contact[:150], DT, PERIOD, target(TROT)) == 1.0  # 1.5 strides
-    assert footfall_error(contact, DT, None, target(TROT)) == 1.0
+    assert target(TROT).error(contact, DT, PERIOD) < 1e-3
+    assert target(TROT).error(contact[:150], DT, PERIOD) == 1.0  # 1.5 strides
+    assert target(TROT).error(contact, DT, None) == 1.0
 
 
 @pytest.mark.parametrize("creature", ["quadruped", "hexapod"])
@@ -80,7 +80,7 @@ def test_the_contact_sensors_see_what_the_analysis_sees_and_change_no_step(creat
     cfg = compose_config(f"creature={creature}")
     body = build_creature(cfg.creature, timestep=cfg.sim.timestep)
     plain = body.model()
-    sensed, feet = footfall_target(body, "trot" if creature == "quadruped" else "tripod")
+    sensed, feet = footfall_target(body, plain, "trot" if creature == "quadruped" else "tripod")
     assert len(feet.sensors) == len(body.legs)
     rng = np.random.default_rng(3)
     steps = 600
