@@ -4,8 +4,10 @@ A leg's foot is every geom on the body of its last (most distal) joint and on th
 descendants (the shin with its foot sphere, a foot body below an ankle, toes). The floor is
 every geom of the world body (the plane, and any terrain a model brings). A foot touches
 when MuJoCo's collision finds a contact between one of its geoms and the floor at a distance
-<= 0 (touching or penetrating; a contact inside a geom's margin but still apart does not
-count). Each state is set with mj_setState, then mj_kinematics and mj_collision: positions
+of at most the pair's margin less its gap (mjContact.includemargin): a contact MuJoCo's
+solver acts on. With zero margins that is a distance <= 0 (touching or penetrating); a model
+with margins (gymnasium's ant: 0.01 m on every geom) stands on feet a little apart from the
+floor. Each state is set with mj_setState, then mj_kinematics and mj_collision: positions
 and collisions only, no dynamics.
 """
 
@@ -15,7 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.creatures import Leg
+from evogen_dist.creatures import Leg, subtree_geoms
 from evogen_dist.rollout import FULLPHYSICS
 
 
@@ -23,14 +25,8 @@ def foot_geoms(model: mujoco.MjModel, legs: tuple[Leg, ...], joint_names: tuple[
                ) -> list[NDArray[np.int_]]:
     """(L,) the geom ids of each leg's foot: the geoms on its last joint's body subtree.
     joint_names: (J,) the names the legs' joint indices refer to."""
-    feet = []
-    for leg in legs:
-        last = int(model.jnt_bodyid[model.joint(joint_names[leg.joints[-1]]).id])
-        in_subtree = np.zeros(model.nbody, dtype=bool)
-        for b in range(model.nbody):  # parents come before children in a compiled model
-            in_subtree[b] = b == last or (b > 0 and in_subtree[model.body_parentid[b]])
-        feet.append(np.flatnonzero(in_subtree[model.geom_bodyid]))
-    return feet
+    last_joints = [model.joint(joint_names[leg.joints[-1]]).id for leg in legs]
+    return [subtree_geoms(model, int(model.jnt_bodyid[j])) for j in last_joints]
 
 
 def floor_contacts(model: mujoco.MjModel, feet: list[NDArray[np.int_]],
@@ -49,7 +45,7 @@ def floor_contacts(model: mujoco.MjModel, feet: list[NDArray[np.int_]],
         mujoco.mj_collision(model, data)
         contact = data.contact
         g1, g2 = contact.geom1, contact.geom2
-        real = contact.dist <= 0.0
+        real = contact.dist <= contact.includemargin
         for foot, other in ((g1, g2), (g2, g1)):
             hit = real & floor[other] & (leg_of_geom[foot] >= 0)
             touching[k, leg_of_geom[foot[hit]]] = True

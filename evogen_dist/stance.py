@@ -8,8 +8,9 @@ scores what the feet do, with the quantities the footfall analysis (analysis/foo
 classifies by:
 
 - stance s_l(t) of leg l: its foot (every geom on its last joint's body subtree) touches the
-  floor (a world-body geom) at a distance <= 0. MuJoCo's contact sensor reports it at every
-  physics step (the smallest distance of the contacts it finds), so stepping needs no Python;
+  floor (a world-body geom) at a distance of at most the contact's margin less its gap (<= 0
+  with zero margins; analysis/feet.py). MuJoCo's contact sensor reports it at every physics
+  step (the smallest distance of the contacts it finds), so stepping needs no Python;
   the sensors do not change the physics (bitwise), and a step's reading is of the state
   before that step.
 - the window: the whole gait periods T (the signals' common period) of the episode's second
@@ -38,7 +39,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.creatures import Creature
+from evogen_dist.creatures import Creature, subtree_geoms
 from evogen_dist.gait_patterns import style_min_duty
 from evogen_dist.rollout import whole_periods
 from evogen_dist.styles import role_lags
@@ -54,19 +55,21 @@ class FootfallTarget:
     """What the footfall term measures: F feet and the style's pattern for them.
 
     sensors: (F,) sensordata address of each foot's contact sensor (found, then distance).
+    reach: (F,) m, the distance up to which each foot's contacts count (`contact_reach`).
     lags: (F,) the style's touchdown lag of each foot's leg (fraction of a stride, after the
         front-left leg's); legs without a role (on the midline) are not among the F.
     min_duty: the least mean duty factor the style asks for (walks), or None.
     """
 
     sensors: NDArray[np.int_]
+    reach: NDArray[np.float64]
     lags: NDArray[np.float64]
     min_duty: float | None
 
     def contacts(self, sensordata: NDArray) -> NDArray[np.bool_]:
         """(..., F) whether each foot touches the floor, from sensordata (..., nsensordata)."""
         found = sensordata[..., self.sensors]
-        return (found > 0) & (sensordata[..., self.sensors + 1] <= 0.0)
+        return (found > 0) & (sensordata[..., self.sensors + 1] <= self.reach)
 
     def error(self, contact: NDArray[np.bool_], dt: float, period: float | None) -> float:
         """e in [0, 1] (plus a walk's duty shortfall; module docstring) of contact (S, F): each
@@ -112,6 +115,23 @@ def footfall_target(creature: Creature, model: mujoco.MjModel, style: str
     first = model.nsensor
     sensors = sensed.sensor_adr[first:first + len(legs)].astype(np.int_)
     role_of = {i: role for role, i in roles.items()}
-    return sensed, FootfallTarget(sensors=sensors,
+    reach = np.array([contact_reach(sensed, int(sensed.sensor_objid[first + k]))
+                      for k in range(len(legs))])
+    return sensed, FootfallTarget(sensors=sensors, reach=reach,
                                   lags=np.array([lags[role_of[leg]] for leg in legs]),
                                   min_duty=style_min_duty(style, len(roles)))
+
+
+def contact_reach(model: mujoco.MjModel, body: int) -> float:
+    """m, the largest margin less gap (mjContact.includemargin) of the pairs of a geom on
+    `body`'s subtree and a world-body geom that can collide: a foot sensor's smallest distance
+    within it is a contact the solver acts on (exact where the gaps are 0, as in every model
+    we know; explicit <pair> margins are not read)."""
+    foot = subtree_geoms(model, body)
+    floor = np.flatnonzero(model.geom_bodyid == 0)
+    reach = [max(model.geom_margin[g], model.geom_margin[f])
+             - max(model.geom_gap[g], model.geom_gap[f])
+             for g in foot for f in floor
+             if model.geom_contype[g] & model.geom_conaffinity[f]
+             or model.geom_contype[f] & model.geom_conaffinity[g]]
+    return float(max(reach, default=0.0))

@@ -74,3 +74,20 @@ def compose_config(*overrides: str):
     register_configs()
     with initialize_config_module("evogen_dist.conf", version_base="1.3"):
         return to_typed(compose("config", overrides=list(overrides)))
+
+
+DATA = Path(__file__).parent / "data"
+
+
+def with_margins(tmp_path: Path, margin: float = 0.01) -> Path:
+    """tests/data/ant_like.xml with every geom's contact margin set to `margin` m (as in
+    gymnasium's ant: 0.01), written into tmp_path: its feet stand a little apart from the
+    floor, inside the margin, where MuJoCo's contacts already act."""
+    import mujoco
+
+    spec = mujoco.MjSpec.from_file(str(DATA / "ant_like.xml"))
+    for geom in spec.geoms:
+        geom.margin = margin
+    path = tmp_path / "ant_like_margins.xml"
+    path.write_text(spec.to_xml())
+    return path

@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from conftest import BIN, compose_config, run_cli
+from conftest import BIN, compose_config, run_cli, with_margins
 from evogen_dist import gait_patterns
 from evogen_dist.analysis import feet, footfall, gait_pattern
 from evogen_dist.analysis.gait_pattern import classify
@@ -246,21 +246,36 @@ def test_feet_touch_standing_and_not_lifted(quadruped):
         "LF": "leg_fl", "RF": "leg_fr", "LH": "leg_hl", "RH": "leg_hr"}
 
 
-def test_contacts_from_kinematics_equal_those_of_mj_forward(quadruped):
-    creature, model = quadruped
+@pytest.fixture(scope="module", params=["quadruped", "margins"])
+def tumbling(request, tmp_path_factory):
+    """States of a creature kicking at random (feet on and off the floor) and its model: the
+    built-in quadruped, and an MJCF model whose geoms have contact margins of 0.01 m."""
+    if request.param == "quadruped":
+        cfg = compose_config("creature=quadruped")
+    else:
+        path = with_margins(tmp_path_factory.mktemp("margins"))
+        cfg = compose_config("creature=mjcf", f"creature.path={path}")
+    creature = build_creature(cfg.creature, timestep=cfg.sim.timestep)
+    model = creature.model()
     data = mujoco.MjData(model)
     data.qpos[:] = creature.init_qpos
     rng = np.random.default_rng(1)
     states = []
-    for _ in range(400):  # a tumbling, kicking creature: feet on and off the floor
+    for _ in range(400):
         data.ctrl[:] = creature.center + rng.uniform(-0.8, 0.8, model.nu)
         mujoco.mj_step(model, data, nstep=3)
         state = np.empty(mujoco.mj_stateSize(model, feet.FULLPHYSICS))
         mujoco.mj_getState(model, data, state, feet.FULLPHYSICS)
         states.append(state)
+    return creature, model, np.array(states)
+
+
+def test_contacts_from_kinematics_are_those_the_solver_acts_on(tumbling):
+    creature, model, states = tumbling
     feet_geoms = feet.foot_geoms(model, creature.legs, creature.joint_names)
-    touching = feet.floor_contacts(model, feet_geoms, np.array(states))
-    reference = np.zeros_like(touching)
+    touching = feet.floor_contacts(model, feet_geoms, states)
+    active = np.zeros_like(touching)  # contacts in the constraint (exclude 0), after mj_forward
+    apart = np.zeros_like(touching)  # ... and those of them at a distance > 0
     check = mujoco.MjData(model)
     for k, state in enumerate(states):
         mujoco.mj_setState(model, check, state, feet.FULLPHYSICS)
@@ -268,10 +283,13 @@ def test_contacts_from_kinematics_equal_those_of_mj_forward(quadruped):
         for c in check.contact:
             for leg, geoms in enumerate(feet_geoms):
                 pair = {int(c.geom1), int(c.geom2)}
-                if c.dist <= 0 and pair & set(geoms.tolist()) and pair & {0}:
-                    reference[k, leg] = True
-    assert np.array_equal(touching, reference)
+                if c.exclude == 0 and pair & set(geoms.tolist()) and pair & {0}:
+                    active[k, leg] = True
+                    apart[k, leg] |= c.dist > 0
+    assert np.array_equal(touching, active)
     assert np.abs(np.diff(touching.astype(int), axis=0)).sum() > 20  # feet on and off
+    if model.geom_margin.max() > 0:  # the margins matter: feet bear on the floor from apart
+        assert apart.mean() > 0.2
 
 
 # -- end to end ------------------------------------------------------------------------------

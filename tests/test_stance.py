@@ -10,7 +10,7 @@ import pytest
 from mujoco import rollout
 
 from evogen_dist.analysis.feet import floor_contacts, foot_geoms
-from conftest import compose_config
+from conftest import compose_config, with_margins
 from evogen_dist import styles
 from evogen_dist.creatures import build_creature
 from evogen_dist.evaluate import Evaluator
@@ -31,8 +31,8 @@ def pattern(lags, duty=0.4, strides=10, stances=1):
 
 
 def target(lags, min_duty=None):
-    return FootfallTarget(sensors=np.zeros(len(lags), dtype=int), lags=np.asarray(lags),
-                          min_duty=min_duty)
+    return FootfallTarget(sensors=np.zeros(len(lags), dtype=int), reach=np.zeros(len(lags)),
+                          lags=np.asarray(lags), min_duty=min_duty)
 
 
 def test_the_style_itself_scores_near_zero_and_its_lags_shifted_score_more():
@@ -75,12 +75,14 @@ def test_only_whole_periods_of_the_second_half_count():
     assert target(TROT).error(contact, DT, None) == 1.0
 
 
-@pytest.mark.parametrize("creature", ["quadruped", "hexapod"])
-def test_the_contact_sensors_see_what_the_analysis_sees_and_change_no_step(creature):
-    cfg = compose_config(f"creature={creature}")
+@pytest.mark.parametrize("creature", ["quadruped", "hexapod", "margins"])
+def test_the_contact_sensors_see_what_the_analysis_sees_and_change_no_step(creature, tmp_path):
+    # margins: an MJCF model whose geoms have contact margins of 0.01 m (gymnasium's ant's)
+    cfg = (compose_config("creature=mjcf", f"creature.path={with_margins(tmp_path)}")
+           if creature == "margins" else compose_config(f"creature={creature}"))
     body = build_creature(cfg.creature, timestep=cfg.sim.timestep)
     plain = body.model()
-    sensed, feet = footfall_target(body, plain, "trot" if creature == "quadruped" else "tripod")
+    sensed, feet = footfall_target(body, plain, "tripod" if creature == "hexapod" else "trot")
     assert len(feet.sensors) == len(body.legs)
     rng = np.random.default_rng(3)
     steps = 600

@@ -31,14 +31,14 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from evogen_dist.config import ConfigError, CreatureConfig
-from evogen_dist.creatures.assembly import creature_geoms, finish, free_joint, world_aabb
+from evogen_dist.creatures.assembly import (creature_geoms, finish, free_joint, subtree_geoms,
+                                            world_aabb)
 from evogen_dist.creatures.builtin import biped_ball, hexapod, quadruped
 from evogen_dist.creatures.mjcf import load_mjcf
 from evogen_dist.creatures.records import TRACK_CAMERA, Creature, Draft, Leg, mujoco_message
 
 __all__ = ["TRACK_CAMERA", "Creature", "Leg", "build_creature", "creature_geoms",
-           "free_joint",
-           "mujoco_message", "world_aabb"]
+           "free_joint", "mujoco_message", "subtree_geoms", "world_aabb"]
 
 
 def build_creature(cfg: CreatureConfig, *, timestep: float) -> Creature:

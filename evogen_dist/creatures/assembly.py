@@ -89,8 +89,16 @@ def free_joint(model: mujoco.MjModel, body: int) -> int:
 
 
 def creature_geoms(model: mujoco.MjModel, root: int) -> NDArray[np.int_]:
-    """Ids of the geoms on the bodies of root's subtree."""
+    """Ids of the geoms on the bodies of root's subtree (root: a child of the world)."""
     return np.flatnonzero(model.body_rootid[model.geom_bodyid] == root)
+
+
+def subtree_geoms(model: mujoco.MjModel, body: int) -> NDArray[np.int_]:
+    """Ids of the geoms on `body` and its descendants (any body)."""
+    in_subtree = np.zeros(model.nbody, dtype=bool)
+    for b in range(model.nbody):  # parents come before children in a compiled model
+        in_subtree[b] = b == body or (b > 0 and in_subtree[model.body_parentid[b]])
+    return np.flatnonzero(in_subtree[model.geom_bodyid])
 
 
 def _standing_qpos(model: mujoco.MjModel, draft: Draft) -> NDArray[np.float64]:
