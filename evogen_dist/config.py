@@ -73,6 +73,10 @@ class CreatureConfig:
     # mjcf: {leg: [its hinge joints hip to foot]}; null: found from the kinematic tree. Typed
     # Any, so that a mapping given on the command line replaces null (check() checks it).
     legs: Any = None
+    # mjcf: {hinge joint: rad}, standing angles over the file's keyframe home (or qpos0), for
+    # a file whose pose does not stand (the run's first lines say what else touches the floor);
+    # null: the file's, or a searched one where it does not stand. Typed Any, as legs.
+    pose: Any = None
     # Size parameters of the built-in creatures (ignored for mjcf), metres.
     torso_length: float = 0.5
     torso_width: float = 0.25

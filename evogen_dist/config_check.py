@@ -34,6 +34,14 @@ def check(cfg: Config) -> Config:
                 for joints in legs.values())):
         raise ConfigError(f"creature.legs: expected a mapping {{leg: [joint, ...]}} or null, "
                           f"got {legs!r}")
+    pose = cfg.creature.pose
+    if pose is not None and not (isinstance(pose, dict) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in pose.values())):
+        raise ConfigError(f"creature.pose: expected a mapping {{joint: rad}} or null, "
+                          f"got {pose!r}")
+    if pose and cfg.creature.name != "mjcf":
+        raise ConfigError(f"creature.pose: only for creature=mjcf (the {cfg.creature.name}'s "
+                          f"pose follows from its sizes), got {dict(cfg.creature.pose)}")
     for key in ("torso_length", "torso_width", "torso_height", "thigh_length", "shin_length",
                 "limb_radius", "ball_radius", "density", "kp_scale", "torque_scale"):
         _positive(f"creature.{key}", getattr(cfg.creature, key))

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import h5py
+import numpy as np
 import pytest
 
 from conftest import TINY, compose_config, run_cli
@@ -122,3 +123,75 @@ def test_an_existing_file_names_the_override_that_replaces_it(workdir):
     assert proc.returncode == 2
     assert "run.overwrite=true" in proc.stderr and "overwrite=True" not in proc.stderr
     assert (workdir / "taken.h5").read_bytes() == b"precious"
+
+
+def kneeling_walker(folder: Path) -> Path:
+    """tests/data/keyed_walker.xml with a keyframe home that kneels: thighs on the floor."""
+    import mujoco
+
+    spec = mujoco.MjSpec.from_file(str(DATA / "keyed_walker.xml"))
+    home = next(key for key in spec.keys if key.name == "home")
+    qpos = list(home.qpos)
+    qpos[7:15] = [0.2, -2.6] * 4  # rad: hip, knee of each leg
+    home.qpos = qpos
+    path = folder / "kneeling_walker.xml"
+    path.write_text(spec.to_xml())
+    return path
+
+
+def test_a_pose_that_does_not_stand_is_replaced_by_a_searched_one(tmp_path):
+    import mujoco
+
+    from evogen_dist.creatures import finish, standing
+    from evogen_dist.creatures.mjcf import load_mjcf
+
+    cfg = CreatureConfig(name="mjcf", path=str(kneeling_walker(tmp_path)))
+    as_filed = finish(load_mjcf(cfg), cfg, 0.004)
+    assert as_filed.off_feet == ("FL", "FR", "HL", "HR")  # the thighs
+    creature = build_creature(cfg, timestep=0.004)
+    assert creature.off_feet == ()
+    assert creature.notes[0].startswith("standing pose: searched, since in the file's keyframe "
+                                        "home FL, FR, HL, HR touch the floor besides the feet")
+    assert "only the feet touch the floor" in creature.notes[-1]
+    legs = creature.center[:8].reshape(4, 2)
+    assert np.ptp(legs, axis=0).max() == 0.0  # every leg copies the first's angles
+    # the hips at about HEIGHT_FRACTION of the legs' reach
+    model = creature.model()
+    data = mujoco.MjData(model)
+    data.qpos[:] = creature.init_qpos
+    mujoco.mj_kinematics(model, data)
+    joints = [[model.joint(creature.joint_names[j]).id for j in leg.joints]
+              for leg in creature.legs]
+    feet = standing.foot_geoms(model, [leg[-1] for leg in joints])
+    reach = np.mean([standing.leg_reach(model, data, leg, f) for leg, f in zip(joints, feet)])
+    hips = np.mean(data.xanchor[[leg[0] for leg in joints], 2])
+    assert hips / reach == pytest.approx(standing.HEIGHT_FRACTION, abs=0.1)
+    # the same pose every time (every rank builds the creature)
+    assert np.array_equal(build_creature(cfg, timestep=0.004).init_qpos, creature.init_qpos)
+    # a model that stands keeps its own pose
+    walker = build_creature(CreatureConfig(name="mjcf", path=str(DATA / "keyed_walker.xml")),
+                            timestep=0.004)
+    assert walker.off_feet == () and walker.notes[0] == "standing pose: the file's keyframe home"
+
+
+@pytest.mark.integration
+def test_creature_pose_sets_the_standing_pose_and_bad_ones_are_refused(workdir):
+    walker = kneeling_walker(workdir)
+    pose = "{FL_hip:0.5,FR_hip:0.5,HL_hip:0.5,HR_hip:0.5}"
+    proc = run_cli([*QUICK, "creature=mjcf", f"creature.path={walker}",
+                    f"creature.pose={pose}", "run.path=posed.h5"])
+    assert proc.returncode == 0, proc.stderr
+    said = proc.stdout + proc.stderr
+    assert ("standing pose: the file's keyframe home, with creature.pose for FL_hip, FR_hip, "
+            "HL_hip, HR_hip") in said
+    with h5py.File(workdir / "posed.h5", "r") as file:
+        qpos = file["creature"]["init_qpos"][()]
+    assert list(qpos[7:15]) == pytest.approx([0.5, -2.6] * 4)  # the given hips, the file's knees
+    for override, words in [("creature.pose={paw:0.1}", ["creature.pose.paw", "FL_hip"]),
+                            ("creature.pose={FL_knee:0.5}", ["creature.pose.FL_knee", "range"])]:
+        proc = run_cli([*QUICK, "creature=mjcf", f"creature.path={walker}", override])
+        assert proc.returncode == 2
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and all(w in lines[0] for w in words), proc.stderr
+    proc = run_cli([*QUICK, "creature=quadruped", "creature.pose={leg_fl_hip:0.1}"])
+    assert proc.returncode == 2 and "creature.pose: only for creature=mjcf" in proc.stderr

@@ -18,8 +18,10 @@ limited to +-torque_scale tau_ref, target limited to the joint range, and a roto
 
 User MJCF files (creature=mjcf) keep their bodies, geoms, options and collision filtering;
 their actuators, sensors and keyframes are replaced. The standing pose is keyframe "home" or
-qpos0, hinges clipped into their ranges, lowered or raised until the lowest geom touches the
-floor (a pure function of the file: nothing is simulated).
+qpos0 (with creature.pose's angles over it), hinges clipped into their ranges, lowered or
+raised until the lowest geom touches the floor. Where it does not stand (more than the feet
+on the floor after the servos held it for a second) and creature.pose is not given, a pose
+that does is searched (creatures.standing). Both are pure functions of the file and config.
 
 The numbers in a `Creature` are read from the model compiled from `Creature.xml` itself (MJCF
 text keeps 6 digits), so `Creature.model()` is exactly the model they describe; its keyframe
@@ -31,10 +33,11 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from evogen_dist.config import ConfigError, CreatureConfig
-from evogen_dist.creatures.assembly import (creature_geoms, finish, free_joint, subtree_geoms,
-                                            world_aabb)
+from evogen_dist.creatures.assembly import finish, free_joint, world_aabb
+from evogen_dist.creatures.geometry import creature_geoms, subtree_geoms
 from evogen_dist.creatures.builtin import biped_ball, hexapod, quadruped
 from evogen_dist.creatures.mjcf import load_mjcf
+from evogen_dist.creatures.standing import search_pose
 from evogen_dist.creatures.records import TRACK_CAMERA, Creature, Draft, Leg, mujoco_message
 
 __all__ = ["TRACK_CAMERA", "Creature", "Leg", "build_creature", "creature_geoms",
@@ -53,4 +56,13 @@ def build_creature(cfg: CreatureConfig, *, timestep: float) -> Creature:
         raise ConfigError(f"creature.name: expected one of {', '.join(builders)}, "
                           f"got {cfg.name!r}")
     draft = builders[cfg.name](cfg)
-    return finish(draft, cfg, timestep)
+    creature = finish(draft, cfg, timestep)
+    if not (draft.imported and creature.legs and creature.off_feet and not cfg.pose):
+        return creature
+    # The file's pose does not stand and the user gave none: search one (creatures.standing).
+    redraft = load_mjcf(cfg)
+    redraft.pose.update(search_pose(creature))
+    redraft.notes[0] = (f"standing pose: searched, since in {redraft.notes[0].split(': ', 1)[1]} "
+                        f"{', '.join(creature.off_feet)} touch the floor besides the feet")
+    searched = finish(redraft, cfg, timestep)
+    return searched if len(searched.off_feet) < len(creature.off_feet) else creature

@@ -8,7 +8,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist.config import ConfigError, CreatureConfig
-from evogen_dist.creatures import search
+from evogen_dist.creatures import search, standing
+from evogen_dist.creatures.geometry import creature_geoms, floor_gaps
 from evogen_dist.creatures.records import (FLOOR, FREE, FRICTION, PLANE, TRACK_CAMERA, Creature,
                                            Draft, Leg, compile_spec, joint_range_of)
 
@@ -88,19 +89,6 @@ def free_joint(model: mujoco.MjModel, body: int) -> int:
     return int(np.flatnonzero((model.jnt_bodyid == body) & (model.jnt_type == FREE))[0])
 
 
-def creature_geoms(model: mujoco.MjModel, root: int) -> NDArray[np.int_]:
-    """Ids of the geoms on the bodies of root's subtree (root: a child of the world)."""
-    return np.flatnonzero(model.body_rootid[model.geom_bodyid] == root)
-
-
-def subtree_geoms(model: mujoco.MjModel, body: int) -> NDArray[np.int_]:
-    """Ids of the geoms on `body` and its descendants (any body)."""
-    in_subtree = np.zeros(model.nbody, dtype=bool)
-    for b in range(model.nbody):  # parents come before children in a compiled model
-        in_subtree[b] = b == body or (b > 0 and in_subtree[model.body_parentid[b]])
-    return np.flatnonzero(in_subtree[model.geom_bodyid])
-
-
 def _standing_qpos(model: mujoco.MjModel, draft: Draft) -> NDArray[np.float64]:
     """(nq,) `home` (or qpos0) with the draft's standing angles, hinges clipped into their
     ranges, and the root shifted vertically so that the lowest geom touches the floor."""
@@ -113,13 +101,7 @@ def _standing_qpos(model: mujoco.MjModel, draft: Draft) -> NDArray[np.float64]:
     data.qpos[:] = qpos
     mujoco.mj_forward(model, data)
     root = model.body(draft.root.name).id
-    floors = [g for g in range(model.ngeom)
-              if model.geom_bodyid[g] == 0 and model.geom_type[g] == PLANE]
-    gaps = {int(g): min(mujoco.mj_geomDistance(model, data, int(g), f, 1e3, None)
-                        for f in floors)
-            for g in creature_geoms(model, root)
-            if any(model.geom_contype[g] & model.geom_conaffinity[f]
-                   or model.geom_contype[f] & model.geom_conaffinity[g] for f in floors)}
+    gaps = floor_gaps(model, data, root)
     if not gaps:
         raise ConfigError(f"{draft.label}: no geom collides with the floor, expected feet "
                           "that can stand on it")
@@ -241,12 +223,15 @@ def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
         return array
 
     init_qpos = frozen(data.qpos)
-    search_bounds, notes = None, tuple(draft.notes)
+    search_bounds, notes, off_feet = None, tuple(draft.notes), ()
     if draft.imported:
         hips = [model.joint(names[0]).id for _, names in draft.legs]
         bounds, hip_height = search.from_model(model, data, joints, hips, root_joint)
         search_bounds = {kind: frozen(b) for kind, b in bounds.items()}
-        notes += (search.describe(search_bounds, hip_height),)
+        feet = standing.foot_geoms(model, [model.joint(names[-1]).id for _, names in draft.legs])
+        off_feet = tuple(standing.off_feet(model, standing.rest(model, data.qpos, data.ctrl),
+                                           feet, root))
+        notes += (search.describe(search_bounds, hip_height), standing.rest_note(list(off_feet)))
     return Creature(
         name=draft.name,
         xml=xml,
@@ -268,5 +253,6 @@ def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
         joint_dofadr=frozen(model.jnt_dofadr[joints]),
         leg_of_joint=frozen(leg_of_joint),
         search_bounds=search_bounds,
+        off_feet=off_feet,
         notes=notes,
     )

@@ -9,7 +9,8 @@ import mujoco
 import numpy as np
 
 from evogen_dist.config import ConfigError, CreatureConfig, creature_label
-from evogen_dist.creatures.records import FREE, HINGE, Draft, compile_spec, mujoco_message
+from evogen_dist.creatures.records import (FREE, HINGE, Draft, compile_spec, joint_range_of,
+                                           mujoco_message)
 
 
 def load_mjcf(cfg: CreatureConfig) -> Draft:
@@ -37,13 +38,15 @@ def load_mjcf(cfg: CreatureConfig) -> Draft:
     original = compile_spec(spec, label)  # for keyframe "home" and the model order of the joints
     hinges.sort(key=lambda name: original.joint(name).id)
     home = original.key("home").qpos.copy() if any(k.name == "home" for k in spec.keys) else None
+    pose = _pose_from_config(cfg, original, hinges)
     notes = ["standing pose: " + ("the file's keyframe home" if home is not None else
-                                  "the file's qpos0 (it has no keyframe home)")]
+                                  "the file's qpos0 (it has no keyframe home)")
+             + (f", with creature.pose for {', '.join(pose)}" if pose else "")]
     torque_limits = file_torque_limits(original, hinges)
     for element in [*spec.actuators, *spec.sensors, *spec.keys]:
         spec.delete(element)
     legs = _legs_from_config(cfg, hinges) if cfg.legs else _legs_from_tree(root)
-    return Draft(creature_label(cfg.name, path), spec, root, hinges, legs, {}, home, [], assets,
+    return Draft(creature_label(cfg.name, path), spec, root, hinges, legs, pose, home, [], assets,
                  label, torque_limits=torque_limits, notes=notes, imported=True)
 
 
@@ -150,6 +153,22 @@ def _first_branch(body: mujoco.MjsBody) -> mujoco.MjsBody:
 
 def _is_chain(body: mujoco.MjsBody) -> bool:
     return len(_jointed_children(_first_branch(body))) == 0
+
+
+def _pose_from_config(cfg: CreatureConfig, model: mujoco.MjModel, hinges: list[str]
+                      ) -> dict[str, float]:
+    """creature.pose: hinge -> standing angle (rad), each within its joint's range."""
+    pose = {}
+    for joint, angle in (cfg.pose or {}).items():
+        if joint not in hinges:
+            raise ConfigError(f"creature.pose.{joint}: unknown hinge joint in {cfg.path}, "
+                              f"expected one of {', '.join(hinges)}")
+        low, high = joint_range_of(model, model.joint(joint).id)
+        if not low <= angle <= high:
+            raise ConfigError(f"creature.pose.{joint}: expected an angle within the joint's "
+                              f"range [{low:.4g}, {high:.4g}] rad, got {angle}")
+        pose[joint] = float(angle)
+    return pose
 
 
 def _legs_from_config(cfg: CreatureConfig, hinges: list[str]) -> list[tuple[str, list[str]]]:

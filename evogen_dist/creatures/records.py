@@ -56,6 +56,9 @@ class Creature:
     # kind ("a", "omega") -> (J, 2) search interval of each joint, from the shape (imported
     # models; creatures.search); None: sharing.bounds (the built-ins).
     search_bounds: dict[str, NDArray[np.float64]] | None = None
+    # imported models: bodies besides the feet on the floor after the servos held the pose
+    # for a while (creatures.standing); () where only the feet touch
+    off_feet: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()  # what was taken from the file and what was derived, for the log
 
     def model(self) -> mujoco.MjModel:
