@@ -119,7 +119,8 @@ class SharingConfig:
     prior_fraction: float = 0.6
     prior_scale: float = 0.2
     # Search interval of each kind; the genome lives in [0, 1] and maps linearly onto these,
-    # so one sigma0 means the same fraction of the range for every entry.
+    # so one sigma0 means the same fraction of the range for every entry. Imported models
+    # search a and omega in intervals from their shape, unless they are given here.
     bounds: Dict[str, List[float]] = field(
         default_factory=lambda: {
             "a": [0.0, 0.6],  # rad

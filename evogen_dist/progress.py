@@ -16,7 +16,7 @@ import numpy as np
 from evogen_dist.config import Config
 from evogen_dist.creatures import Creature
 from evogen_dist.evaluate import Evaluation
-from evogen_dist.sharing import GenomeMap
+from evogen_dist.sharing import GenomeMap, given_bounds
 
 
 _SIDES = {1: "left", -1: "right", 0: "midline"}
@@ -32,6 +32,13 @@ def describe_legs(cfg: Config, creature: Creature, genome_map: GenomeMap,
     legs = "; ".join(f"{leg.name} ({_SIDES[leg.side]}: {', '.join(names[j] for j in leg.joints)})"
                      for leg in creature.legs) or "none"
     lines = [*creature.notes, f"legs, {origin}: {legs}"]
+    overridden = {kind: b for kind, b in given_bounds(cfg.sharing).items()
+                  if creature.search_bounds and kind in creature.search_bounds}
+    if overridden:
+        units = {"a": "rad", "omega": "rad/s"}
+        lines.append("search intervals from sharing.bounds instead of the shape: " + ", ".join(
+            f"{kind} {b[0]:.4g} to {b[1]:.4g} {units.get(kind, '')}".rstrip()
+            for kind, b in overridden.items()))
     loose = [names[j] for j in np.flatnonzero(creature.leg_of_joint < 0)]
     if loose:
         lines.append(f"joints in no leg, each with its own parameters: {', '.join(loose)}")

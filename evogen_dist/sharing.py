@@ -190,6 +190,13 @@ def mirror_flips(axes: NDArray, legs: Sequence[LegLike], reference: LegLike) -> 
     return flips
 
 
+def given_bounds(sharing: SharingConfig) -> dict[str, list[float]]:
+    """The intervals of sharing.bounds set away from their defaults (by the user): they
+    replace an imported model's intervals from its shape (creatures.search)."""
+    default = SharingConfig().bounds
+    return {kind: list(b) for kind, b in sharing.bounds.items() if list(b) != default.get(kind)}
+
+
 def build_genome_map(body: BodyLike, sharing: SharingConfig,
                      feedback: FeedbackConfig | None = None) -> GenomeMap:
     """The genome layout for a creature, a sharing config and (optionally) a feedback config
@@ -199,10 +206,12 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig,
     lower: list[float] = []
     upper: list[float] = []
 
-    own_bounds = getattr(body, "search_bounds", None) or {}
+    own_bounds = {kind: rows for kind, rows in (getattr(body, "search_bounds", None) or {}).items()
+                  if kind not in given_bounds(sharing)}
 
     def interval(kind: str, joints: Sequence[int]) -> tuple[float, float]:
-        """sharing.bounds[kind], or the widest of the creature's own intervals of `joints`."""
+        """sharing.bounds[kind], or the widest of the creature's own intervals of `joints`
+        (imported models, unless sharing.bounds[kind] is given)."""
         if kind not in own_bounds:
             return sharing.bounds[kind][0], sharing.bounds[kind][1]
         rows = own_bounds[kind][list(joints)]

@@ -195,3 +195,24 @@ def test_creature_pose_sets_the_standing_pose_and_bad_ones_are_refused(workdir):
         assert len(lines) == 1 and all(w in lines[0] for w in words), proc.stderr
     proc = run_cli([*QUICK, "creature=quadruped", "creature.pose={leg_fl_hip:0.1}"])
     assert proc.returncode == 2 and "creature.pose: only for creature=mjcf" in proc.stderr
+
+
+def test_sharing_bounds_given_replace_the_intervals_from_the_shape():
+    from evogen_dist.progress import describe_legs
+
+    path = f"creature.path={DATA / 'ant_like.xml'}"
+    shaped = compose_config("creature=mjcf", path, "sharing=mirrored")
+    creature = build_creature(shaped.creature, timestep=0.004)
+    own = build_genome_map(creature, shaped.sharing)
+    omega = own.names.index("omega")
+    assert own.lower[omega] == pytest.approx(creature.search_bounds["omega"][0, 0])
+    given = compose_config("creature=mjcf", path, "sharing=mirrored",
+                           "sharing.bounds.omega=[6.0,30.0]")
+    gmap = build_genome_map(creature, given.sharing)
+    assert (gmap.lower[omega], gmap.upper[omega]) == (6.0, 30.0)
+    amplitude = [i for i, n in enumerate(gmap.names) if n.endswith(".a")]
+    assert np.array_equal(gmap.upper[amplitude], own.upper[amplitude])  # a: still the shape's
+    said = describe_legs(given, creature, gmap, switch=0)
+    assert "search intervals from sharing.bounds instead of the shape: omega 6 to 30 rad/s" \
+        in said
+    assert not any("sharing.bounds" in line for line in describe_legs(shaped, creature, own, 0))
