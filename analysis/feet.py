@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.creatures import Leg, subtree_geoms
+from evogen_dist.creatures import Leg, geometry
 from evogen_dist.rollout import FULLPHYSICS
 
 
@@ -25,8 +25,8 @@ def foot_geoms(model: mujoco.MjModel, legs: tuple[Leg, ...], joint_names: tuple[
                ) -> list[NDArray[np.int_]]:
     """(L,) the geom ids of each leg's foot: the geoms on its last joint's body subtree.
     joint_names: (J,) the names the legs' joint indices refer to."""
-    last_joints = [model.joint(joint_names[leg.joints[-1]]).id for leg in legs]
-    return [subtree_geoms(model, int(model.jnt_bodyid[j])) for j in last_joints]
+    return geometry.foot_geoms(model, [model.joint(joint_names[leg.joints[-1]]).id
+                                       for leg in legs])
 
 
 def floor_contacts(model: mujoco.MjModel, feet: list[NDArray[np.int_]],

@@ -142,7 +142,7 @@ def kneeling_walker(folder: Path) -> Path:
 def test_a_pose_that_does_not_stand_is_replaced_by_a_searched_one(tmp_path):
     import mujoco
 
-    from evogen_dist.creatures import finish, standing
+    from evogen_dist.creatures import finish, geometry, standing
     from evogen_dist.creatures.mjcf import load_mjcf
 
     cfg = CreatureConfig(name="mjcf", path=str(kneeling_walker(tmp_path)))
@@ -162,7 +162,7 @@ def test_a_pose_that_does_not_stand_is_replaced_by_a_searched_one(tmp_path):
     mujoco.mj_kinematics(model, data)
     joints = [[model.joint(creature.joint_names[j]).id for j in leg.joints]
               for leg in creature.legs]
-    feet = standing.foot_geoms(model, [leg[-1] for leg in joints])
+    feet = geometry.foot_geoms(model, [leg[-1] for leg in joints])
     reach = np.mean([standing.leg_reach(model, data, leg, f) for leg, f in zip(joints, feet)])
     hips = np.mean(data.xanchor[[leg[0] for leg in joints], 2])
     assert hips / reach == pytest.approx(standing.HEIGHT_FRACTION, abs=0.1)

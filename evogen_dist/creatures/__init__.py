@@ -62,7 +62,8 @@ def build_creature(cfg: CreatureConfig, *, timestep: float) -> Creature:
     # The file's pose does not stand and the user gave none: search one (creatures.standing).
     redraft = load_mjcf(cfg)
     redraft.pose.update(search_pose(creature))
-    redraft.notes[0] = (f"standing pose: searched, since in {redraft.notes[0].split(': ', 1)[1]} "
+    filed = redraft.notes[0].removeprefix("standing pose: ")
+    redraft.notes[0] = (f"standing pose: searched, since in {filed} "
                         f"{', '.join(creature.off_feet)} touch the floor besides the feet")
     searched = finish(redraft, cfg, timestep)
     return searched if len(searched.off_feet) < len(creature.off_feet) else creature

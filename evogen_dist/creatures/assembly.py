@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 
 from evogen_dist.config import ConfigError, CreatureConfig
 from evogen_dist.creatures import search, standing
-from evogen_dist.creatures.geometry import creature_geoms, floor_gaps
+from evogen_dist.creatures.geometry import creature_geoms, floor_gaps, foot_geoms
 from evogen_dist.creatures.records import (FLOOR, FREE, FRICTION, PLANE, TRACK_CAMERA, Creature,
                                            Draft, Leg, compile_spec, joint_range_of)
 
@@ -228,7 +228,7 @@ def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
         hips = [model.joint(names[0]).id for _, names in draft.legs]
         bounds, hip_height = search.from_model(model, data, joints, hips, root_joint)
         search_bounds = {kind: frozen(b) for kind, b in bounds.items()}
-        feet = standing.foot_geoms(model, [model.joint(names[-1]).id for _, names in draft.legs])
+        feet = foot_geoms(model, [model.joint(names[-1]).id for _, names in draft.legs])
         off_feet = tuple(standing.off_feet(model, standing.rest(model, data.qpos, data.ctrl),
                                            feet, root))
         notes += (search.describe(search_bounds, hip_height), standing.rest_note(list(off_feet)))

@@ -32,3 +32,9 @@ def floor_gaps(model: mujoco.MjModel, data: mujoco.MjData, root: int) -> dict[in
             for g in creature_geoms(model, root)
             if any(model.geom_contype[g] & model.geom_conaffinity[f]
                    or model.geom_contype[f] & model.geom_conaffinity[g] for f in floors)}
+
+
+def foot_geoms(model: mujoco.MjModel, last_joints: list[int]) -> list[NDArray[np.int_]]:
+    """(L,) geom ids of each leg's foot, the geoms on its last joint's body subtree, from the
+    ids of the legs' last joints."""
+    return [subtree_geoms(model, int(model.jnt_bodyid[j])) for j in last_joints]

@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.creatures.geometry import creature_geoms, floor_gaps, subtree_geoms
+from evogen_dist.creatures.geometry import creature_geoms, floor_gaps, foot_geoms
 from evogen_dist.creatures.records import Creature
 from evogen_dist.sharing import mirror_flips
 
@@ -39,11 +39,6 @@ REST_SECONDS = 1.0  # s the servos hold a pose before its floor contacts are rea
 # quadruped: 0.48 to 0.52), knees well bent.
 HEIGHT_FRACTION = 0.5
 _SEARCH = {"popsize": 8, "maxiter": 15, "seed": 1, "verbose": -9}
-
-
-def foot_geoms(model: mujoco.MjModel, last_joints: list[int]) -> list[NDArray[np.int_]]:
-    """(L,) geom ids of each leg's foot, from the ids of the legs' last joints."""
-    return [subtree_geoms(model, int(model.jnt_bodyid[j])) for j in last_joints]
 
 
 def tip_geoms(model: mujoco.MjModel, last_joints: list[int]) -> list[NDArray[np.int_]]:
