@@ -54,7 +54,9 @@ def row_label(creature: str) -> str:
 def run_file(folder: Path, creature: str, sharing: str, seed: int, extra: list[str]) -> Path:
     """The row's run file: named by creature, sharing, seed and the --set overrides."""
     sets = "".join(f"-{o.replace('=', '_')}" for o in extra if not o.startswith("optimizer."))
-    return folder / f"{Path(row_label(creature)).stem}-{sharing}-seed{seed}{sets}.h5"
+    label = Path(row_label(creature))  # a bench/models.py model is named by its folder
+    name = label.parent.name if label.parent.name else label.stem
+    return folder / f"{name}-{sharing}-seed{seed}{sets}.h5"
 
 
 def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
@@ -74,7 +76,7 @@ def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
         learn = subprocess.run(
             [str(BIN / "mpirun"), "-n", "2", str(BIN / "evogen-dist"),
              *creature_overrides(creature), f"sharing={sharing}", f"seed={seed}",
-             f"run.path={path}", "run.overwrite=true", *extra],
+             f"run.path='{path}'", "run.overwrite=true", *extra],  # quoted: [ ] , in --set
             capture_output=True, text=True, cwd=folder)
         row["learn_s"] = time.perf_counter() - started
         if learn.returncode != 0:
