@@ -6,8 +6,11 @@
 - Frequency omega: a leg swings like a pendulum of its hip height l, at f0 = sqrt(g / l) / 2 pi
   (the Froude-number argument: gaits of geometrically similar walkers at equal Froude number
   v^2 / (g l) have equal strides per leg length, so their frequencies scale as sqrt(g / l)).
-  The built-in creatures' 0.5 to 3 Hz is FREQUENCY_RANGE x f0 for their 0.34 m legs; a 0.1 m
-  insect gets 0.9 to 5.5 Hz, a 1 m dog 0.3 to 1.7 Hz.
+  The lower end, 0.6 f0, is the built-in creatures' 0.5 Hz for their 0.34 m legs. The upper
+  end is 5 f0: at the built-ins' 3.5 f0 (their 3 Hz) the robot dogs of bench/models.py (go1,
+  spot) pinned their gaits' frequency to the bound, and at 5 f0 go1 went from 1.14 to 1.75
+  body lengths/s and spot from 0.75 to 1.06 (seed 0). A 0.1 m insect gets 0.9 to 7.9 Hz, a
+  1 m dog 0.3 to 2.5 Hz.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from numpy.typing import NDArray
 from evogen_dist.creatures.records import joint_range_of
 
 MAX_MAGNITUDE = 1.0  # rad
-FREQUENCY_RANGE = (0.6, 3.5)  # x f0: the built-ins' 0.5 to 3 Hz at l = 0.34 m
+FREQUENCY_RANGE = (0.6, 5.0)  # x f0 (module docstring)
 
 
 def pendulum_frequency(hip_height: float, gravity: float) -> float:
