@@ -37,16 +37,11 @@ def floor_contacts(model: mujoco.MjModel, feet: list[NDArray[np.int_]],
     leg_of_geom = np.full(model.ngeom, -1)
     for leg, geoms in enumerate(feet):
         leg_of_geom[geoms] = leg
-    floor = model.geom_bodyid == 0
     touching = np.zeros((len(states), len(feet)), dtype=bool)
     for k, state in enumerate(states):
         mujoco.mj_setState(model, data, state, FULLPHYSICS)
         mujoco.mj_kinematics(model, data)
         mujoco.mj_collision(model, data)
-        contact = data.contact
-        g1, g2 = contact.geom1, contact.geom2
-        real = contact.dist <= contact.includemargin
-        for foot, other in ((g1, g2), (g2, g1)):
-            hit = real & floor[other] & (leg_of_geom[foot] >= 0)
-            touching[k, leg_of_geom[foot[hit]]] = True
+        legs = leg_of_geom[geometry.floor_touches(model, data)]
+        touching[k, legs[legs >= 0]] = True
     return touching

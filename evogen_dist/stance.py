@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist.creatures import Creature, subtree_geoms
+from evogen_dist.creatures.geometry import can_collide
 from evogen_dist.gait_patterns import style_min_duty
 from evogen_dist.rollout import whole_periods
 from evogen_dist.styles import role_lags
@@ -131,7 +132,5 @@ def contact_reach(model: mujoco.MjModel, body: int) -> float:
     floor = np.flatnonzero(model.geom_bodyid == 0)
     reach = [max(model.geom_margin[g], model.geom_margin[f])
              - max(model.geom_gap[g], model.geom_gap[f])
-             for g in foot for f in floor
-             if model.geom_contype[g] & model.geom_conaffinity[f]
-             or model.geom_contype[f] & model.geom_conaffinity[g]]
+             for g in foot for f in floor if can_collide(model, g, f)]
     return float(max(reach, default=0.0))

@@ -29,9 +29,25 @@ def floor_gaps(model: mujoco.MjModel, data: mujoco.MjData, root: int) -> dict[in
               if model.geom_bodyid[g] == 0 and model.geom_type[g] == PLANE]
     return {int(g): min(mujoco.mj_geomDistance(model, data, int(g), f, 1e3, None)
                         for f in floors)
-            for g in creature_geoms(model, root)
-            if any(model.geom_contype[g] & model.geom_conaffinity[f]
-                   or model.geom_contype[f] & model.geom_conaffinity[g] for f in floors)}
+            for g in creature_geoms(model, root) if any(can_collide(model, g, f) for f in floors)}
+
+
+def can_collide(model: mujoco.MjModel, g1: int, g2: int) -> bool:
+    """Whether MuJoCo's contype/conaffinity filter lets geoms g1 and g2 collide."""
+    return bool(model.geom_contype[g1] & model.geom_conaffinity[g2]
+                or model.geom_contype[g2] & model.geom_conaffinity[g1])
+
+
+def floor_touches(model: mujoco.MjModel, data: mujoco.MjData) -> NDArray[np.int_]:
+    """Ids of the geoms (not the world body's) in a contact with a world-body geom that the
+    solver acts on, in data's contacts (after mj_collision): at a distance of at most the
+    pair's margin less its gap (mjContact.includemargin); with zero margins, <= 0."""
+    contact = data.contact
+    real = contact.dist <= contact.includemargin
+    ends = np.concatenate([contact.geom1[real], contact.geom2[real]])
+    others = np.concatenate([contact.geom2[real], contact.geom1[real]])
+    on_floor = (model.geom_bodyid[others] == 0) & (model.geom_bodyid[ends] != 0)
+    return ends[on_floor]
 
 
 def foot_geoms(model: mujoco.MjModel, last_joints: list[int]) -> list[NDArray[np.int_]]:

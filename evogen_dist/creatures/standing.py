@@ -29,7 +29,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.creatures.geometry import creature_geoms, floor_gaps, foot_geoms
+from evogen_dist.creatures.geometry import (creature_geoms, floor_gaps, floor_touches,
+                                            foot_geoms)
 from evogen_dist.creatures.records import Creature
 from evogen_dist.sharing import mirror_flips
 
@@ -65,14 +66,10 @@ def rest(model: mujoco.MjModel, qpos: NDArray, ctrl: NDArray) -> mujoco.MjData:
 def off_feet(model: mujoco.MjModel, data: mujoco.MjData, feet: list[NDArray[np.int_]],
              root: int) -> list[str]:
     """Names of root's bodies besides the feet (geom ids) that touch the floor in data."""
-    contact = data.contact
-    real = contact.dist <= contact.includemargin
     foot = set(np.concatenate(feet).tolist()) if feet else set()
     ours = set(creature_geoms(model, root).tolist())
-    ends = zip(np.concatenate([contact.geom1[real], contact.geom2[real]]),
-               np.concatenate([contact.geom2[real], contact.geom1[real]]))
-    return sorted({model.body(model.geom_bodyid[g]).name for g, other in ends
-                   if g in ours and g not in foot and model.geom_bodyid[other] == 0})
+    return sorted({model.body(model.geom_bodyid[g]).name for g in floor_touches(model, data)
+                   if g in ours and g not in foot})
 
 
 def rest_note(touching: list[str]) -> str:
