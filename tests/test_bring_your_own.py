@@ -174,6 +174,49 @@ def test_a_pose_that_does_not_stand_is_replaced_by_a_searched_one(tmp_path):
     assert walker.off_feet == () and walker.notes[0] == "standing pose: the file's keyframe home"
 
 
+def test_scenery_that_is_not_a_floor_is_removed_and_said(tmp_path):
+    """A ball dropped from above (declared before the creature, so that its qpos comes first in
+    the keyframe), walls, an obstacle and a weld to the ball go; a floor, a height field and a
+    geom that collides with nothing stay. The creature is then the file's without them."""
+    import mujoco
+
+    text = (DATA / "keyed_walker.xml").read_text()
+    scenery = """<body name="ball" pos="0 0 3"><freejoint name="ball_root"/>
+      <geom name="ball" size="0.1"/><light name="ball_light" mode="trackcom"/></body>
+    <body name="post"><geom name="post" type="cylinder" size="0.05 0.5" pos="2 0 0.5"/></body>
+    <body name="sign"><geom name="sign" type="box" size="0.1 0.1 0.1" pos="0 3 1"
+      contype="0" conaffinity="0"/></body>
+    <geom name="wall" type="plane" size="5 5 0.1" pos="8 0 0.5" zaxis="-1 0 1"/>
+    <geom name="tilted_ground" type="plane" size="5 5 0.1" pos="0 0 -0.5" zaxis="0.05 0 1"/>
+    <geom name="rock" type="box" size="0.2 0.2 0.2" pos="3 1 0"/>
+    """
+    text = text.replace('<body name="chassis"', scenery + '<body name="chassis"')
+    text = text.replace('qpos="0 0 1 1 0 0 0  0.4', 'qpos="0 0 3 1 0 0 0  0 0 1 1 0 0 0  0.4')
+    text = text.replace('qpos="0 0 0.3 1 0 0 0', 'qpos="0 0 3 1 0 0 0  0 0 0.3 1 0 0 0')
+    text = text.replace("</worldbody>", """</worldbody>
+  <equality><weld body1="ball"/></equality>
+  <contact><exclude body1="ball" body2="chassis"/></contact>""")
+    path = tmp_path / "walker_in_a_room.xml"
+    path.write_text(text)
+    mujoco.MjModel.from_xml_path(str(path))  # the file itself is sound
+
+    creature = build_creature(CreatureConfig(name="mjcf", path=str(path)), timestep=0.004)
+    assert creature.notes[1] == (
+        "removed what is neither the creature nor a floor (a gait is learned and tested on open "
+        "flat ground): body ball, body post, geom wall, geom rock")
+    model = creature.model()
+    for gone in ["ball", "post", "wall", "rock"]:
+        assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, gone) == -1
+    assert model.neq == 0 and model.nexclude == 0
+    for kept in ["ground", "tilted_ground", "sign"]:
+        assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, kept) >= 0
+    walker = build_creature(CreatureConfig(name="mjcf", path=str(DATA / "keyed_walker.xml")),
+                            timestep=0.004)
+    assert np.array_equal(creature.init_qpos, walker.init_qpos)  # the keyframe's, ball left out
+    assert np.array_equal(creature.center, walker.center)
+    assert "removed" not in " ".join(walker.notes)
+
+
 @pytest.mark.integration
 def test_creature_pose_sets_the_standing_pose_and_bad_ones_are_refused(workdir):
     walker = kneeling_walker(workdir)

@@ -1,20 +1,23 @@
 """User MJCF files (creature=mjcf): parse, gather assets, read the file's actuator strengths,
-strip actuators, sensors and keyframes, and find the legs."""
+strip actuators, sensors, keyframes and the scenery that is not a floor, and find the legs."""
 
 from __future__ import annotations
 
+import math
 import os
 
 import mujoco
 import numpy as np
+from numpy.typing import NDArray
 
 from evogen_dist.config import ConfigError, CreatureConfig, creature_label
-from evogen_dist.creatures.records import (FREE, HINGE, Draft, compile_spec, joint_range_of,
-                                           mujoco_message)
+from evogen_dist.creatures.records import (FREE, HINGE, PLANE, Draft, compile_spec,
+                                           joint_range_of, mujoco_message)
 
 
 def load_mjcf(cfg: CreatureConfig) -> Draft:
-    """Parse creature.path, gather its files, and strip actuators, sensors and keyframes."""
+    """Parse creature.path, gather its files, and strip actuators, sensors, keyframes and
+    scenery."""
     label = f"creature.path: {cfg.path}"
     path = os.path.abspath(cfg.path or "")
     if not os.path.isfile(path):
@@ -45,6 +48,12 @@ def load_mjcf(cfg: CreatureConfig) -> Draft:
     torque_limits = file_torque_limits(original, hinges)
     for element in [*spec.actuators, *spec.sensors, *spec.keys]:
         spec.delete(element)
+    removed = _drop_scenery(spec, root, original)
+    if removed:
+        notes.append("removed what is neither the creature nor a floor (a gait is learned and "
+                     f"tested on open flat ground): {', '.join(removed)}")
+        if home is not None:
+            home = _home_without_scenery(home, original, compile_spec(spec, label))
     legs = _legs_from_config(cfg, hinges) if cfg.legs else _legs_from_tree(root)
     return Draft(creature_label(cfg.name, path), spec, root, hinges, legs, pose, home, [], assets,
                  label, torque_limits=torque_limits, notes=notes, imported=True)
@@ -77,6 +86,58 @@ def file_torque_limits(model: mujoco.MjModel, hinges: list[str]) -> dict[str, fl
         if strengths and max(strengths) > 0:
             limits[name] = max(strengths)
     return limits
+
+
+def _drop_scenery(spec: mujoco.MjSpec, root: mujoco.MjsBody, model: mujoco.MjModel
+                  ) -> list[str]:
+    """Delete the world's other bodies that move or collide (a ball, a door, another robot)
+    and its collidable geoms that are neither an upward plane nor a height field (walls,
+    obstacles), with the equalities, contact pairs and excludes that name them; their names.
+    `model` is `spec` compiled, for the geoms' orientation."""
+    bodies = [b for b in spec.worldbody.bodies if b is not root and (
+        b.find_all("joint") or any(_collides(g) for g in b.find_all("geom")))]
+    geoms = [g for g in spec.worldbody.geoms if _collides(g) and not (
+        g.type == mujoco.mjtGeom.mjGEOM_HFIELD
+        or (g.type == PLANE and _normal_z(model, g.id) >= FLOOR_NORMAL_Z))]
+    gone = {g.name for g in geoms} | {b.name for b in bodies}
+    for body in bodies:
+        gone |= {e.name for kind in ("body", "joint", "geom", "site")
+                 for e in body.find_all(kind)}
+    gone.discard("")
+    references = [e for e in spec.equalities if {e.name1, e.name2} & gone]
+    references += [p for p in spec.pairs if {p.geomname1, p.geomname2} & gone]
+    references += [x for x in spec.excludes if {x.bodyname1, x.bodyname2} & gone]
+    names = [f"body {b.name or '(unnamed)'}" for b in bodies]
+    names += [f"geom {g.name or '(unnamed)'}" for g in geoms]
+    for element in [*references, *geoms, *bodies]:
+        spec.delete(element)
+    return names
+
+
+FLOOR_NORMAL_Z = math.cos(math.radians(8.0))  # a world plane tilted less than this is a floor
+
+
+def _collides(geom: mujoco.MjsGeom) -> bool:
+    return bool(geom.contype or geom.conaffinity)
+
+
+def _normal_z(model: mujoco.MjModel, geom: int) -> float:
+    """z component of a world geom's normal (its frame's z axis)."""
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, model.geom_quat[geom])
+    return float(rot[8])
+
+
+def _home_without_scenery(home: NDArray[np.float64], original: mujoco.MjModel,
+                          stripped: mujoco.MjModel) -> NDArray[np.float64]:
+    """(nq of `stripped`,) keyframe `home` of `original` (its qpos) for the joints left."""
+    qpos = stripped.qpos0.copy()
+    for joint in range(stripped.njnt):
+        source = original.joint(stripped.joint(joint).name)
+        width = len(source.qpos0)
+        start = int(stripped.jnt_qposadr[joint])
+        qpos[start:start + width] = home[source.qposadr[0]:source.qposadr[0] + width]
+    return qpos
 
 
 def _gather_assets(spec: mujoco.MjSpec, label: str) -> dict[str, bytes]:
