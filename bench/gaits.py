@@ -305,6 +305,13 @@ def main() -> None:
     grid = [(c, s, int(k)) for k in args.seeds.split(",")  # seed-major: a cut-short grid
             for c in args.creatures.split(",")    # still covers every creature
             for s in args.sharing.split(",")]
+    for creature in {c for c, _, _ in grid}:
+        if creature.endswith(".xml") and not Path(creature).is_file():
+            raise SystemExit(f"--creatures: no such MJCF file {creature}")
+        builtin = ROOT / "conf" / "creature" / f"{creature}.yaml"
+        if not creature.endswith(".xml") and not builtin.is_file():
+            raise SystemExit(f"--creatures: expected a creature of conf/creature or an MJCF file "
+                             f"(a path ending in .xml), got {creature!r}")
     rows = kept_rows(out, grid, extra, args.set) if args.update else []
     with tempfile.TemporaryDirectory(prefix="evogen-gaits-") as scratch:
         folder = args.runs_dir or Path(scratch)

@@ -362,6 +362,8 @@ def test_ant_like_with_include_motors_and_degrees() -> None:
     assert creature.center[knee] == pytest.approx(math.radians(30), abs=1e-6)
     right_knee = creature.joint_names.index("FrontRightKnee")
     assert creature.center[right_knee] == pytest.approx(math.radians(-30), abs=1e-6)
+    assert ("the standing pose puts FrontLeftKnee, FrontRightKnee, BackLeftKnee, BackRightKnee "
+            "outside their ranges; they stand at the nearest limit") in creature.notes
     assert model.ngeom == 14  # the creature's 13 and our floor
     assert model.opt.timestep == TIMESTEP  # not the file's 0.01
 

@@ -93,10 +93,17 @@ def _standing_qpos(model: mujoco.MjModel, draft: Draft) -> NDArray[np.float64]:
     """(nq,) `home` (or qpos0) with the draft's standing angles, hinges clipped into their
     ranges, and the root shifted vertically so that the lowest geom touches the floor."""
     qpos = model.qpos0.copy() if draft.home is None else draft.home.copy()
+    clipped = []
     for joint in draft.joints:
         jid = model.joint(joint).id
         adr = model.jnt_qposadr[jid]
-        qpos[adr] = np.clip(draft.pose.get(joint, qpos[adr]), *joint_range_of(model, jid))
+        angle = draft.pose.get(joint, qpos[adr])
+        qpos[adr] = np.clip(angle, *joint_range_of(model, jid))
+        if qpos[adr] != angle:
+            clipped.append(joint)
+    if clipped and draft.imported:
+        draft.notes.append(f"the standing pose puts {', '.join(clipped)} outside their "
+                           "ranges; they stand at the nearest limit")
     data = mujoco.MjData(model)
     data.qpos[:] = qpos
     mujoco.mj_forward(model, data)
