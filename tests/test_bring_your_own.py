@@ -176,8 +176,9 @@ def test_a_pose_that_does_not_stand_is_replaced_by_a_searched_one(tmp_path):
 
 def test_scenery_that_is_not_a_floor_is_removed_and_said(tmp_path):
     """A ball dropped from above (declared before the creature, so that its qpos comes first in
-    the keyframe), walls, an obstacle and a weld to the ball go; a floor, a height field and a
-    geom that collides with nothing stay. The creature is then the file's without them."""
+    the keyframe), walls, an obstacle, and a weld, an exclude and a camera that name the ball
+    go; a floor, a slightly tilted plane and a geom that collides with nothing stay. The
+    creature is then the file's without them."""
     import mujoco
 
     text = (DATA / "keyed_walker.xml").read_text()
@@ -191,6 +192,8 @@ def test_scenery_that_is_not_a_floor_is_removed_and_said(tmp_path):
     <geom name="rock" type="box" size="0.2 0.2 0.2" pos="3 1 0"/>
     """
     text = text.replace('<body name="chassis"', scenery + '<body name="chassis"')
+    text = text.replace('<joint name="float" type="free"/>', '<joint name="float" type="free"/>'
+                        '<camera name="watch" mode="targetbody" target="ball"/>')
     text = text.replace('qpos="0 0 1 1 0 0 0  0.4', 'qpos="0 0 3 1 0 0 0  0 0 1 1 0 0 0  0.4')
     text = text.replace('qpos="0 0 0.3 1 0 0 0', 'qpos="0 0 3 1 0 0 0  0 0 0.3 1 0 0 0')
     text = text.replace("</worldbody>", """</worldbody>
@@ -208,6 +211,7 @@ def test_scenery_that_is_not_a_floor_is_removed_and_said(tmp_path):
     for gone in ["ball", "post", "wall", "rock"]:
         assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, gone) == -1
     assert model.neq == 0 and model.nexclude == 0
+    assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "watch") == -1
     for kept in ["ground", "tilted_ground", "sign"]:
         assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, kept) >= 0
     walker = build_creature(CreatureConfig(name="mjcf", path=str(DATA / "keyed_walker.xml")),

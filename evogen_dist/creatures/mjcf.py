@@ -92,7 +92,8 @@ def _drop_scenery(spec: mujoco.MjSpec, root: mujoco.MjsBody, model: mujoco.MjMod
                   ) -> list[str]:
     """Delete the world's other bodies that move or collide (a ball, a door, another robot)
     and its collidable geoms that are neither an upward plane nor a height field (walls,
-    obstacles), with the equalities, contact pairs and excludes that name them; their names.
+    obstacles), with the equalities, contact pairs, excludes, cameras and lights that name
+    them; their names.
     `model` is `spec` compiled, for the geoms' orientation."""
     bodies = [b for b in spec.worldbody.bodies if b is not root and (
         b.find_all("joint") or any(_collides(g) for g in b.find_all("geom")))]
@@ -107,6 +108,7 @@ def _drop_scenery(spec: mujoco.MjSpec, root: mujoco.MjsBody, model: mujoco.MjMod
     references = [e for e in spec.equalities if {e.name1, e.name2} & gone]
     references += [p for p in spec.pairs if {p.geomname1, p.geomname2} & gone]
     references += [x for x in spec.excludes if {x.bodyname1, x.bodyname2} & gone]
+    references += [v for v in [*spec.cameras, *spec.lights] if v.targetbody in gone]
     names = [f"body {b.name or '(unnamed)'}" for b in bodies]
     names += [f"geom {g.name or '(unnamed)'}" for g in geoms]
     for element in [*references, *geoms, *bodies]:
