@@ -16,7 +16,7 @@
       <joint name="FrontRightHip" axis="0 0 1" range="-30 30"/>
       <geom type="capsule" fromto="0 0 0 0.15 -0.15 0" size="0.05"/>
       <body pos="0.15 -0.15 0">
-        <joint name="FrontRightKnee" axis="1 1 0" range="-70 -30"/>
+        <joint name="FrontRightKnee" axis="-1 -1 0" range="-70 -30"/>
         <geom type="capsule" fromto="0 0 0 0.3 -0.3 0" size="0.05"/>
       </body>
     </body>
@@ -27,7 +27,7 @@
       <joint name="BackLeftHip" axis="0 0 1" range="-30 30"/>
       <geom type="capsule" fromto="0 0 0 -0.15 0.15 0" size="0.05"/>
       <body pos="-0.15 0.15 0">
-        <joint name="BackLeftKnee" axis="-1 -1 0" range="-70 -30"/>
+        <joint name="BackLeftKnee" axis="1 1 0" range="-70 -30"/>
         <geom type="capsule" fromto="0 0 0 -0.3 0.3 0" size="0.05"/>
       </body>
     </body>
