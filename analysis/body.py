@@ -43,6 +43,7 @@ class Body:
     geom_rgba: NDArray[np.float32]  # (G, 4) colours of the creature's geoms
     # kind -> (J, 2) search intervals from the shape (imported models), as the run used them
     search_bounds: dict[str, NDArray[np.float64]] | None = None
+    held_joints: tuple[int, ...] = ()  # indices into joint_names held at their pose
 
     @property
     def timestep(self) -> float:
@@ -106,6 +107,7 @@ def body_of(run: Run, cfg: Config) -> Body:
         mass=described.mass,
         geom_rgba=model.geom_rgba[creature_geoms(model, root)].copy(),
         search_bounds=search_bounds,
+        held_joints=tuple(index[name] for name in described.held),
     )
 
 

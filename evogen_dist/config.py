@@ -60,6 +60,10 @@ class FeedbackLaw(StrEnum):
     open_loop, reflex, by_creature = auto(), auto(), auto()
 
 
+class LimbMode(StrEnum):
+    hold, learn = auto(), auto()
+
+
 class ConfigError(ValueError):
     """A configuration value is not allowed; the message names the key and what is allowed."""
 
@@ -77,6 +81,10 @@ class CreatureConfig:
     # a file whose pose does not stand (the run's first lines say what else touches the floor);
     # null: the file's, or a searched one where it does not stand. Typed Any, as legs.
     pose: Any = None
+    # mjcf: the chains found from the kinematic tree whose tips stay clear of the floor at the
+    # standing pose (a tail, a neck, an arm on the back): held at their pose (no signal, no
+    # feedback), or learned like a leg, each with its own parameters.
+    limbs: LimbMode = LimbMode.hold
     # Size parameters of the built-in creatures (ignored for mjcf), metres.
     torso_length: float = 0.5
     torso_width: float = 0.25
@@ -419,7 +427,8 @@ def to_yaml(cfg: Config) -> str:
 
 # Defaults that changed: a logged config without the key (from a version before it existed)
 # ran with this value, not today's default.
-FORMER_DEFAULTS = {"feedback.law": FeedbackLaw.open_loop.name, "validation.steer_deg": 0.0}
+FORMER_DEFAULTS = {"feedback.law": FeedbackLaw.open_loop.name, "validation.steer_deg": 0.0,
+                   "creature.limbs": LimbMode.learn.name}
 
 
 def from_yaml(text: str) -> Config:

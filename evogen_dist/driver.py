@@ -103,7 +103,8 @@ class Master:
                                      leg.side) for leg in c.legs),
                 joint_axes=c.joint_axes, center=c.center, joint_range=c.joint_range,
                 root_qposadr=c.root_qposadr, standing_height=c.standing_height,
-                body_length=c.body_length, mass=c.mass),
+                body_length=c.body_length, mass=c.mass,
+                held=tuple(c.joint_names[j] for j in c.held_joints)),
             controller_law=self.controller_law,
             controller_shapes={name: value.shape for name, value in
                                self.controller(np.full(ev.genome_map.size, 0.5)).items()})

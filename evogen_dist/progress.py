@@ -39,7 +39,8 @@ def describe_legs(cfg: Config, creature: Creature, genome_map: GenomeMap,
         lines.append("search intervals from sharing.bounds instead of the shape: " + ", ".join(
             f"{kind} {b[0]:.4g} to {b[1]:.4g} {units.get(kind, '')}".rstrip()
             for kind, b in overridden.items()))
-    loose = [names[j] for j in np.flatnonzero(creature.leg_of_joint < 0)]
+    loose = [names[j] for j in np.flatnonzero(creature.leg_of_joint < 0)
+             if j not in creature.held_joints]
     if loose:
         lines.append(f"joints in no leg, each with its own parameters: {', '.join(loose)}")
     if genome_map.reference_leg is not None:

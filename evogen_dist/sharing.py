@@ -67,7 +67,8 @@ class GenomeMap:
     names: (D,) entry names such as `leg_fl_knee.lambda` or `phase.leg_hr`.
     lower, upper: (D,) each entry's physical interval (rad, rad/s, or -).
     source: (J, 4) genome entry of each joint parameter, or -1 for a fixed one.
-    fixed: (4,) values of the fixed kinds (a, omega, theta, lambda).
+    fixed: (J, 4) values of the fixed parameters (a, omega, theta, lambda): sharing.fixed's,
+        and a = 0 for a held joint (Creature.held_joints).
     phase_source: (J,) genome entry of the joint's leg phase offset, or -1.
     phase_fixed: (J,) fixed phase offset of the joint's leg, rad (0 where none).
     flip: (J,) True where the copied signal changes sign (mirrored axis).
@@ -258,9 +259,11 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig,
             flip[j] = flipped
         _assign_phases(sharing, reference, copies, phase_source, phase_fixed, add)
 
+    held = set(getattr(body, "held_joints", ()))  # imported limbs: no signal, no gains
+    moving = [j for j in range(n_joints) if j not in held]
     source = np.full((n_joints, 4), _FIXED)
     entry_of: dict[tuple[int, str], int] = {}
-    for j in range(n_joints):
+    for j in moving:
         for kind in free:
             if kind == "omega" and shared_omega:
                 source[j, KIND_INDEX[kind]] = omega_entry
@@ -270,6 +273,9 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig,
                 entry_of[key] = add(f"{body.joint_names[owner[j]]}.{kind}", kind,
                                     joints=[owner[j]])
             source[j, KIND_INDEX[kind]] = entry_of[key]
+    for j in held:  # the gait's frequency, so that its period is the others' (a is 0)
+        source[j, KIND_INDEX["omega"]] = source[moving[0], KIND_INDEX["omega"]] if moving \
+            else _FIXED
     deviation = np.full((n_joints, 4), _FIXED)
     if prior:
         for j in (j for leg in copies for j in leg.joints):
@@ -281,13 +287,14 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig,
     gain_source = np.full((n_joints, len(GAIN_KINDS)), _FIXED)
     if feedback is not None and feedback.law == "reflex":
         gain_of: dict[int, list[int]] = {}
-        for j in range(n_joints):
+        for j in moving:
             if owner[j] not in gain_of:
                 gain_of[owner[j]] = [add(f"{body.joint_names[owner[j]]}.k_{kind}", kind)
                                      if kind in feedback.gains else _FIXED
                                      for kind in GAIN_KINDS]
             gain_source[j] = gain_of[owner[j]]
-    fixed = np.array([sharing.fixed.get(k, 0.0) for k in PARAM_KINDS])
+    fixed = np.tile([sharing.fixed.get(k, 0.0) for k in PARAM_KINDS], (n_joints, 1))
+    fixed[list(held), KIND_INDEX["a"]] = 0.0
     clip_lower, clip_upper = (np.array([[interval(k, [j])[side] for k in PARAM_KINDS]
                                         for j in range(n_joints)]) for side in (0, 1))
     clip_lower[:, KIND_INDEX["theta"]], clip_upper[:, KIND_INDEX["theta"]] = -np.inf, np.inf

@@ -222,6 +222,35 @@ def test_scenery_that_is_not_a_floor_is_removed_and_said(tmp_path):
 
 
 @pytest.mark.integration
+def test_a_held_limb_is_logged_and_analysis_rebuilds_the_genome_with_it(workdir):
+    """keyed_walker's tail is held: the run file names it, its servo target stays at the
+    standing angle in the logged gait, and analysis rebuilds the genome layout from the file;
+    creature.limbs=bad is refused in one line."""
+    from evogen_dist.analysis import body, runs
+    from evogen_dist.runlog import open_run
+
+    proc = run_cli([*QUICK, "creature=mjcf", f"creature.path={DATA / 'keyed_walker.xml'}",
+                    "sharing=mirrored", "run.path=tail.h5"])
+    assert proc.returncode == 0, proc.stderr
+    assert "held at their standing pose (creature.limbs=learn learns them): Tail (tail_wag)" \
+        in proc.stdout + proc.stderr
+    with open_run(workdir / "tail.h5") as run:
+        cfg = runs.config(run)
+        assert run.header.body.held == ("tail_wag",)
+        rebuilt = body.genome_map(run, cfg, body.body_of(run, cfg))
+        assert rebuilt.names == tuple(run.header.genome_names)
+        tail = run.header.joint_names.index("tail_wag")
+        center = run.header.body.center[tail]
+        assert np.all(run.gait.targets[:, run.header.actuator_joints.index("tail_wag")]
+                      == center)
+    proc = run_cli([*QUICK, "creature=mjcf", f"creature.path={DATA / 'keyed_walker.xml'}",
+                    "creature.limbs=wave"])
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "creature.limbs" in lines[0], proc.stderr
+
+
+@pytest.mark.integration
 def test_creature_pose_sets_the_standing_pose_and_bad_ones_are_refused(workdir):
     walker = kneeling_walker(workdir)
     pose = "{FL_hip:0.5,FR_hip:0.5,HL_hip:0.5,HR_hip:0.5}"

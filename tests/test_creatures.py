@@ -16,8 +16,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from evogen_dist.config import ConfigError, CreatureConfig
+from evogen_dist.config import ConfigError, CreatureConfig, FeedbackConfig, SharingConfig
 from evogen_dist.creatures import Creature, build_creature
+from evogen_dist.sharing import build_genome_map
 
 DATA = Path(__file__).parent / "data"
 TIMESTEP = 0.002
@@ -420,8 +421,30 @@ def test_keyed_walker_stands_in_its_home_pose() -> None:
     planes = [g for g in range(model.ngeom) if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE]
     assert [model.geom(g).name for g in planes] == ["ground"]  # no second floor
     assert model.nkey == 1  # "crouch" is gone, "home" is ours
-    assert {leg.name: leg.side for leg in creature.legs} == {
-        "FL": 1, "FR": -1, "HL": 1, "HR": -1, "Tail": 0}
+    assert {leg.name: leg.side for leg in creature.legs} == {"FL": 1, "FR": -1, "HL": 1, "HR": -1}
+
+
+def test_a_limb_clear_of_the_floor_is_held_or_learned() -> None:
+    """keyed_walker's tail is a chain of the tree that never comes near the floor: held at its
+    pose by default (no genome entries, zero signal, no gains), a leg with creature.limbs=learn."""
+    held = build_creature(_mjcf(DATA / "keyed_walker.xml"), timestep=TIMESTEP)
+    tail = held.joint_names.index("tail_wag")
+    assert held.held_joints == (tail,) and held.leg_of_joint[tail] == -1
+    assert ("limbs that stay clear of the floor, held at their standing pose "
+            "(creature.limbs=learn learns them): Tail (tail_wag)") in held.notes
+    for sharing in (SharingConfig(mode="mirrored"), SharingConfig(mode="per_joint")):
+        gmap = build_genome_map(held, sharing, FeedbackConfig(law="reflex"))
+        assert not any(name.startswith("tail_wag") for name in gmap.names)
+        params = gmap.to_params(np.random.default_rng(0).random((5, gmap.size)))
+        assert np.all(params[:, tail, 0] == 0.0)  # a = 0: the target is the standing angle
+        assert np.all(params[:, tail, 1] == params[:, 0, 1])  # the gait's frequency
+        assert np.all(gmap.gain_source[tail] == -1)
+    learned = build_creature(_mjcf(DATA / "keyed_walker.xml", limbs="learn"), timestep=TIMESTEP)
+    assert learned.held_joints == () and learned.legs[-1].name == "Tail"
+    assert any(n.startswith("limbs that stay clear of the floor, learned like legs")
+               for n in learned.notes)
+    gmap = build_genome_map(learned, SharingConfig(mode="mirrored"))
+    assert "tail_wag.a" in gmap.names
 
 
 def test_robot_dog_legs_from_its_naming_and_mirrored_abduction() -> None:

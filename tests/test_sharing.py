@@ -136,13 +136,14 @@ def test_bad_sharing_is_refused():
 
 
 def test_mirrored_keeps_a_limb_of_another_length_on_its_own_parameters():
-    """keyed_walker's tail is a one-joint limb beside four two-joint legs: the legs copy the
-    reference leg, the tail learns its own a, theta, lambda."""
+    """keyed_walker's tail (learned, creature.limbs=learn) is a one-joint limb beside four
+    two-joint legs: the legs copy the reference leg, the tail learns its own a, theta, lambda."""
     from evogen_dist.config import CreatureConfig
     from evogen_dist.creatures import build_creature
 
     data = Path(__file__).parent / "data" / "keyed_walker.xml"
-    body = build_creature(CreatureConfig(name="mjcf", path=str(data)), timestep=0.004)
+    body = build_creature(CreatureConfig(name="mjcf", path=str(data), limbs="learn"),
+                          timestep=0.004)
     genome_map = build_genome_map(body, SharingConfig(mode="mirrored"))
     names = set(genome_map.names)
     assert {"FL_hip.a", "FL_knee.lambda", "tail_wag.a", "tail_wag.theta", "phase.HR"} <= names

@@ -7,9 +7,9 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from evogen_dist.config import ConfigError, CreatureConfig
+from evogen_dist.config import ConfigError, CreatureConfig, LimbMode
 from evogen_dist.creatures import search, standing
-from evogen_dist.creatures.geometry import creature_geoms, floor_gaps, foot_geoms
+from evogen_dist.creatures.geometry import creature_geoms, floor_gaps, foot_geoms, subtree_geoms
 from evogen_dist.creatures.records import (FLOOR, FREE, FRICTION, PLANE, TRACK_CAMERA, Creature,
                                            Draft, Leg, compile_spec, joint_range_of)
 
@@ -56,7 +56,8 @@ def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
     draft.root.quat = qpos[root_adr + 3:root_adr + 7].tolist()
     _add_scenery(spec, draft.root, bare, qpos)
     compile_spec(spec, draft.label)
-    return _describe(spec.to_xml(), draft, tau_ref)
+    return _describe(spec.to_xml(), draft, tau_ref,
+                     cfg.limbs if draft.imported and not cfg.legs else None)
 
 
 def _servo_notes(draft: Draft, bare: mujoco.MjModel, derived_torque: float,
@@ -194,6 +195,20 @@ def _add_scenery(spec: mujoco.MjSpec, root: mujoco.MjsBody, model: mujoco.MjMode
                     fovy=45.0)
 
 
+LIMB_CLEARANCE = 0.25  # x the root's standing height: a chain this far above the floor is a limb
+
+
+def _clear_of_floor(model: mujoco.MjModel, data: mujoco.MjData,
+                    legs: list[tuple[str, list[str]]], root: int) -> list[tuple[str, list[str]]]:
+    """The legs whose geoms all stay more than LIMB_CLEARANCE x the root's height above the
+    floor in data (after the rest): limbs such as a tail, a neck or an arm on the back."""
+    gaps = floor_gaps(model, data, root)
+    clearance = LIMB_CLEARANCE * float(data.xpos[root, 2])
+    return [(leg, names) for leg, names in legs
+            if min((gaps[g] for g in subtree_geoms(model, int(model.jnt_bodyid[
+                model.joint(names[0]).id])) if g in gaps), default=np.inf) > clearance]
+
+
 def world_aabb(model: mujoco.MjModel, data: mujoco.MjData,
                 geoms: NDArray[np.int_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(3,) lower and upper corners of the world box around `geoms`, m (after mj_forward)."""
@@ -203,8 +218,9 @@ def world_aabb(model: mujoco.MjModel, data: mujoco.MjData,
     return (center - half).min(axis=0), (center + half).max(axis=0)
 
 
-def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
-    """Read the Creature's numbers from the model compiled from `xml`, at keyframe "home"."""
+def _describe(xml: str, draft: Draft, tau_ref: float, limbs: LimbMode | None) -> Creature:
+    """Read the Creature's numbers from the model compiled from `xml`, at keyframe "home";
+    limbs: what to do with the found legs that stay clear of the floor (None: keep them)."""
     model = mujoco.MjModel.from_xml_string(xml, draft.assets)
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
@@ -215,10 +231,24 @@ def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
     low, high = world_aabb(model, data, creature_geoms(model, root))
     body_length = float(high[0] - low[0])
 
+    notes, held, found = list(draft.notes), [], draft.legs
+    rested = standing.rest(model, data.qpos, data.ctrl) if draft.imported else None
+    if rested is not None and limbs is not None:
+        clear = _clear_of_floor(model, rested, draft.legs, root)
+        if clear:
+            named = ", ".join(f"{leg} ({', '.join(names)})" for leg, names in clear)
+            if limbs == LimbMode.hold:
+                found = [leg for leg in draft.legs if leg not in clear]
+                held = [name for _, names in clear for name in names]
+                notes.append("limbs that stay clear of the floor, held at their standing pose "
+                             f"(creature.limbs=learn learns them): {named}")
+            else:
+                notes.append(f"limbs that stay clear of the floor, learned like legs "
+                             f"(creature.limbs=learn): {named}")
     index = {name: i for i, name in enumerate(draft.joints)}
     root_rot = data.xmat[root].reshape(3, 3)
     legs, leg_of_joint = [], np.full(len(joints), -1)
-    for leg_id, (leg, names) in enumerate(draft.legs):
+    for leg_id, (leg, names) in enumerate(found):
         hip = root_rot.T @ (data.xanchor[model.joint(names[0]).id] - data.xpos[root])
         side = 0 if abs(hip[1]) <= 1e-3 * body_length else int(np.sign(hip[1]))
         legs.append(Leg(leg, tuple(index[n] for n in names), side))
@@ -230,15 +260,14 @@ def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
         return array
 
     init_qpos = frozen(data.qpos)
-    search_bounds, notes, off_feet = None, tuple(draft.notes), ()
-    if draft.imported:
-        hips = [model.joint(names[0]).id for _, names in draft.legs]
+    search_bounds, off_feet = None, ()
+    if rested is not None:
+        hips = [model.joint(names[0]).id for _, names in found]
         bounds, hip_height = search.from_model(model, data, joints, hips, root_joint)
         search_bounds = {kind: frozen(b) for kind, b in bounds.items()}
-        feet = foot_geoms(model, [model.joint(names[-1]).id for _, names in draft.legs])
-        off_feet = tuple(standing.off_feet(model, standing.rest(model, data.qpos, data.ctrl),
-                                           feet, root))
-        notes += (search.describe(search_bounds, hip_height), standing.rest_note(list(off_feet)))
+        feet = foot_geoms(model, [model.joint(names[-1]).id for _, names in found])
+        off_feet = tuple(standing.off_feet(model, rested, feet, root))
+        notes += [search.describe(search_bounds, hip_height), standing.rest_note(list(off_feet))]
     return Creature(
         name=draft.name,
         xml=xml,
@@ -261,5 +290,6 @@ def _describe(xml: str, draft: Draft, tau_ref: float) -> Creature:
         leg_of_joint=frozen(leg_of_joint),
         search_bounds=search_bounds,
         off_feet=off_feet,
-        notes=notes,
+        notes=tuple(notes),
+        held_joints=tuple(index[name] for name in held),
     )

@@ -59,6 +59,9 @@ class Creature:
     # imported models: bodies besides the feet on the floor after the servos held the pose
     # for a while (creatures.standing); () where only the feet touch
     off_feet: tuple[str, ...] = ()
+    # imported models: the limbs (creature.limbs=hold) whose joints keep their standing angle,
+    # with no signal and no feedback: indices into joint_names
+    held_joints: tuple[int, ...] = ()
     notes: tuple[str, ...] = ()  # what was taken from the file and what was derived, for the log
 
     def model(self) -> mujoco.MjModel:

@@ -132,7 +132,7 @@ def _write_creature(group: h5py.Group, header: RunHeader) -> None:
     group.attrs.update({
         "legs": json.dumps([[leg.name, list(leg.joints), leg.side] for leg in body.legs]),
         "root_qposadr": body.root_qposadr, "standing_height": body.standing_height,
-        "body_length": body.body_length, "mass": body.mass,
+        "body_length": body.body_length, "mass": body.mass, "held": json.dumps(list(body.held)),
     })
     for name, units in (("joint_axes", "world frame, standing pose"), ("center", "rad"),
                         ("joint_range", "rad")):
@@ -214,7 +214,8 @@ def _read_body(creature: h5py.Group) -> BodyRecord | None:
         joint_axes=creature["joint_axes"][()], center=creature["center"][()],
         joint_range=creature["joint_range"][()], root_qposadr=int(attrs["root_qposadr"]),
         standing_height=float(attrs["standing_height"]),
-        body_length=float(attrs["body_length"]), mass=float(attrs["mass"]))
+        body_length=float(attrs["body_length"]), mass=float(attrs["mass"]),
+        held=tuple(json.loads(attrs.get("held", "[]"))))  # absent before creature.limbs
 
 
 def strings(dataset: h5py.Dataset) -> tuple[str, ...]:

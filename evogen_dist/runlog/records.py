@@ -58,6 +58,7 @@ class BodyRecord:
     standing_height: float  # m, root z at init_qpos
     body_length: float  # m, x-extent of the creature at the standing pose
     mass: float  # kg
+    held: tuple[str, ...] = ()  # joints held at their standing angle (creature.limbs=hold)
 
 
 @dataclass(frozen=True)
