@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from evogen_dist.config import Config
 from evogen_dist.creatures import Leg, creature_geoms, mujoco_message, search
+from evogen_dist.creatures.geometry import foot_motion
 from evogen_dist.runlog import Run
 from evogen_dist.sharing import GenomeMap, build_genome_map
 
@@ -44,6 +45,9 @@ class Body:
     # kind -> (J, 2) search intervals from the shape (imported models), as the run used them
     search_bounds: dict[str, NDArray[np.float64]] | None = None
     held_joints: tuple[int, ...] = ()  # indices into joint_names held at their pose
+    # (J, 3) m/rad, foot velocity per joint rate at the start pose (geometry.foot_motion),
+    # as the run derived it for sharing.flips=motion; None for schema-1 files
+    foot_motion: NDArray[np.float64] | None = None
 
     @property
     def timestep(self) -> float:
@@ -86,11 +90,11 @@ def body_of(run: Run, cfg: Config) -> Body:
     legs = tuple(Leg(leg.name, tuple(index[name] for name in leg.joints), leg.side)
                  for leg in described.legs)
     search_bounds = None
+    joints = np.array([model.joint(name).id for name in header.joint_names])
+    data = mujoco.MjData(model)
+    data.qpos[:] = header.init_qpos
+    mujoco.mj_forward(model, data)
     if cfg.creature.name == "mjcf":  # as creatures.assembly derived them, at the start pose
-        joints = np.array([model.joint(name).id for name in header.joint_names])
-        data = mujoco.MjData(model)
-        data.qpos[:] = header.init_qpos
-        mujoco.mj_forward(model, data)
         hips = [int(joints[leg.joints[0]]) for leg in legs]
         search_bounds = search.from_model(model, data, joints, hips, int(free[0]))[0]
     return Body(
@@ -108,6 +112,7 @@ def body_of(run: Run, cfg: Config) -> Body:
         geom_rgba=model.geom_rgba[creature_geoms(model, root)].copy(),
         search_bounds=search_bounds,
         held_joints=tuple(index[name] for name in described.held),
+        foot_motion=foot_motion(model, data, joints, [leg.joints for leg in legs]),
     )
 
 

@@ -64,6 +64,10 @@ class LimbMode(StrEnum):
     hold, learn = auto(), auto()
 
 
+class FlipRule(StrEnum):
+    axes, motion = auto(), auto()
+
+
 class ConfigError(ValueError):
     """A configuration value is not allowed; the message names the key and what is allowed."""
 
@@ -116,6 +120,11 @@ class SharingConfig:
     fixed: Dict[str, float] = field(default_factory=dict)  # value of every kind not free
     shared_omega: bool = True  # one frequency for all joints: the gait has one period
     reference_leg: Optional[str] = None  # mirrored: the leg that is learned; None: the first
+    # A copied joint takes the negated signal where it turns the opposite way to its
+    # reference-leg joint (sharing.mirror_flips): by its axis against the reference's
+    # (mirrored for a leg on the other side), or, with motion, where those two axes are
+    # nearly perpendicular (legs splayed diagonally, an ant's), by its foot's motion.
+    flips: FlipRule = FlipRule.motion
     phase: PhaseMode = PhaseMode.learned  # mirrored: learned or fixed per-leg phase offsets
     phase_offsets: Dict[str, float] = field(default_factory=dict)  # mirrored+fixed: leg -> rad
     # learned phases: leg -> rad, the initial CMA-ES mean of phase.<leg> (set by style=NAME)
@@ -428,7 +437,7 @@ def to_yaml(cfg: Config) -> str:
 # Defaults that changed: a logged config without the key (from a version before it existed)
 # ran with this value, not today's default.
 FORMER_DEFAULTS = {"feedback.law": FeedbackLaw.open_loop.name, "validation.steer_deg": 0.0,
-                   "creature.limbs": LimbMode.learn.name}
+                   "creature.limbs": LimbMode.learn.name, "sharing.flips": FlipRule.axes.name}
 
 
 def from_yaml(text: str) -> Config:

@@ -55,6 +55,9 @@ class BodyLike(Protocol):
     joint_names: tuple[str, ...]
     legs: tuple[LegLike, ...]
     joint_axes: NDArray
+    # (J, 3) m/rad, each joint's foot velocity per unit joint rate (geometry.foot_motion);
+    # None or absent: flips by the axes alone
+    foot_motion: NDArray | None
     # kind -> (J, 2) each joint's own search interval, used instead of sharing.bounds[kind];
     # None or absent: sharing.bounds
     search_bounds: dict[str, NDArray] | None
@@ -176,18 +179,33 @@ class GenomeMap:
         return padded[..., self.gain_source] * self.gain_sign[:, None]
 
 
-def mirror_flips(axes: NDArray, legs: Sequence[LegLike], reference: LegLike) -> dict[int, bool]:
+# |cos| of the angle between a copied joint's axis and its (mirrored) reference's below which
+# the axes say little about the joints' sense (about 60 degrees or more from (anti)parallel)
+AXES_AGREE = 0.5
+
+
+def mirror_flips(axes: NDArray, legs: Sequence[LegLike], reference: LegLike,
+                 motion: NDArray | None = None) -> dict[int, bool]:
     """Whether each joint of each leg turns the opposite way to its reference-leg joint.
 
     Axes (J, 3) are world-frame joint axes. Reflecting through the sagittal (x-z) plane maps
     an axial vector (x, y, z) to (-x, y, -z); legs on the same side compare axes directly.
+    motion (J, 3), m per rad: each joint's foot velocity per unit joint rate at the standing
+    pose (geometry.foot_motion). Given, it decides where the two axes are nearly
+    perpendicular (|cos| < AXES_AGREE; diagonal legs, whose front and hind axes are): the
+    joint turns the opposite way where it moves its foot against the reference's in x and z
+    (the components the sagittal mirror keeps), their dot product < 0.
     """
     flips: dict[int, bool] = {}
     for leg in legs:
         opposite = leg.side * reference.side < 0
         for j_ref, j in zip(reference.joints, leg.joints):
             ref_axis = axes[j_ref] * (np.array([-1.0, 1.0, -1.0]) if opposite else 1.0)
-            flips[j] = float(np.dot(ref_axis, axes[j])) < 0.0
+            agreement = float(np.dot(ref_axis, axes[j]))
+            if motion is not None and abs(agreement) < AXES_AGREE:
+                agreement = float(motion[j_ref, 0] * motion[j, 0]
+                                  + motion[j_ref, 2] * motion[j, 2])
+            flips[j] = agreement < 0.0
     return flips
 
 
@@ -255,7 +273,8 @@ def build_genome_map(body: BodyLike, sharing: SharingConfig,
         for leg in copies:
             for j_ref, j in zip(reference.joints, leg.joints):
                 owner[j] = j_ref
-        for j, flipped in mirror_flips(body.joint_axes, copies, reference).items():
+        motion = getattr(body, "foot_motion", None) if sharing.flips == "motion" else None
+        for j, flipped in mirror_flips(body.joint_axes, copies, reference, motion).items():
             flip[j] = flipped
         _assign_phases(sharing, reference, copies, phase_source, phase_fixed, add)
 

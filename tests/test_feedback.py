@@ -50,8 +50,9 @@ def test_open_loop_genome_is_a_prefix_of_the_reflex_genome():
 
 @pytest.mark.parametrize("creature, flipped", [
     (["creature=quadruped"], 0),  # built with mirror-image axes on the right
-    # hips all about z (the right legs' flip), FrontRightKnee's axis the opposite of the mirror
-    (["creature=mjcf", f"creature.path={DATA / 'ant_like.xml'}"], 3),
+    # hips all about z (the right legs' flip); the knees that bend down towards negative
+    # angles, FrontRightKnee and BackLeftKnee (sharing.flips=motion)
+    (["creature=mjcf", f"creature.path={DATA / 'ant_like.xml'}"], 4),
 ])
 def test_copied_legs_share_gains_negated_where_the_axis_is_not_mirrored(creature, flipped):
     ev = evaluator(*creature, "sharing=mirrored")

@@ -150,6 +150,36 @@ def test_mirrored_keeps_a_limb_of_another_length_on_its_own_parameters():
     assert not any(n.startswith(("FR_", "HL_", "HR_")) for n in names)
 
 
+@pytest.mark.parametrize("model", ["ant_like.xml", "robot_dog.xml", "mesh_crawler.xml"])
+def test_a_copied_joint_moves_its_foot_as_the_reference_joint_does(model):
+    """Copied with the flips, each joint moves its foot as its reference-leg joint moves the
+    reference foot, up or down, or forward or back, whichever is the larger (a hind knee of
+    legs splayed diagonally cannot match both). ant_like's front and hind knees' axes are
+    perpendicular and say nothing; sharing.flips=axes decides those by rounding, and gets
+    one of the two wrong."""
+    from evogen_dist.config import CreatureConfig
+    from evogen_dist.creatures import build_creature
+
+    body = build_creature(CreatureConfig(name="mjcf", path=str(Path(__file__).parent / "data"
+                                                               / model)), timestep=0.004)
+    gm = build_genome_map(body, SharingConfig(mode="mirrored"))
+    legs = {leg.name: leg.joints for leg in body.legs}
+    motion, checked = body.foot_motion, 0
+    for leg in gm.copied_legs:
+        for j_ref, j in zip(legs[gm.reference_leg], legs[leg]):
+            sign = -1.0 if gm.flip[j] else 1.0
+            axis = 0 if abs(motion[j_ref, 0]) > abs(motion[j_ref, 2]) else 2  # forward, up
+            if abs(motion[j, axis]) > 0.2 * abs(motion[j_ref, axis]) > 0:
+                assert np.sign(sign * motion[j, axis]) == np.sign(motion[j_ref, axis]), \
+                    body.joint_names[j]
+                checked += 1
+    assert checked >= 2 * len(gm.copied_legs)
+    if model == "ant_like.xml":
+        axes = build_genome_map(body, SharingConfig(mode="mirrored", flips="axes"))
+        knees = [body.joint_names.index(n) for n in ("BackLeftKnee", "BackRightKnee")]
+        assert list(gm.flip[knees]) == [True, False] and not axes.flip[knees].any()
+
+
 PRIOR = SharingConfig(mode="per_joint", prior="mirrored")
 
 

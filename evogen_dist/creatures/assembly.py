@@ -9,7 +9,8 @@ from numpy.typing import NDArray
 
 from evogen_dist.config import ConfigError, CreatureConfig, LimbMode
 from evogen_dist.creatures import search, standing
-from evogen_dist.creatures.geometry import creature_geoms, floor_gaps, foot_geoms, subtree_geoms
+from evogen_dist.creatures.geometry import (creature_geoms, floor_gaps, foot_geoms, foot_motion,
+                                            subtree_geoms)
 from evogen_dist.creatures.records import (FLOOR, FREE, FRICTION, PLANE, TRACK_CAMERA, Creature,
                                            Draft, Leg, compile_spec, joint_range_of)
 
@@ -275,6 +276,7 @@ def _describe(xml: str, draft: Draft, tau_ref: float, limbs: LimbMode | None) ->
         joint_names=tuple(draft.joints),
         legs=tuple(legs),
         joint_axes=frozen(data.xaxis[joints]),
+        foot_motion=frozen(foot_motion(model, data, joints, [leg.joints for leg in legs])),
         center=frozen(init_qpos[model.jnt_qposadr[joints]]),
         joint_range=frozen([joint_range_of(model, j) for j in joints]),
         init_qpos=init_qpos,

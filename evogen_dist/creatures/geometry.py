@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -54,3 +56,31 @@ def foot_geoms(model: mujoco.MjModel, last_joints: list[int]) -> list[NDArray[np
     """(L,) geom ids of each leg's foot, the geoms on its last joint's body subtree, from the
     ids of the legs' last joints."""
     return [subtree_geoms(model, int(model.jnt_bodyid[j])) for j in last_joints]
+
+
+def tip_geoms(model: mujoco.MjModel, last_joints: list[int]) -> list[NDArray[np.int_]]:
+    """(L,) geom ids of each leg's tip: the geoms of the bodies without children below its
+    last joint (a foot body under a shin, else the shin), where a standing leg touches down."""
+    parents = set(model.body_parentid[1:].tolist())
+    tips = []
+    for foot in foot_geoms(model, last_joints):
+        leaf = [g for g in foot if int(model.geom_bodyid[g]) not in parents]
+        tips.append(np.array(leaf or foot, dtype=np.int_))
+    return tips
+
+
+def foot_motion(model: mujoco.MjModel, data: mujoco.MjData, joints: NDArray[np.int_],
+                legs: Sequence[Sequence[int]]) -> NDArray[np.float64]:
+    """(J, 3) m per rad: the velocity of each leg's foot (the mean position of its tip geoms)
+    per unit rate of each of its joints, axis x (foot - anchor), at data's pose (after
+    mj_kinematics); joints (J,) ids, legs: each leg's indices into joints, hip to foot. Zero
+    for a joint in no leg."""
+    motion = np.zeros((len(joints), 3))
+    tips = tip_geoms(model, [int(joints[leg[-1]]) for leg in legs])
+    for leg, tip in zip(legs, tips):
+        foot = (data.geom_xpos[tip].mean(axis=0) if len(tip) else
+                data.xpos[model.jnt_bodyid[joints[leg[-1]]]])  # a leg without geoms
+        for j in leg:
+            joint = int(joints[j])
+            motion[j] = np.cross(data.xaxis[joint], foot - data.xanchor[joint])
+    return motion

@@ -40,6 +40,9 @@ class Creature:
     joint_names: tuple[str, ...]  # the J actuated hinge joints
     legs: tuple[Leg, ...]
     joint_axes: NDArray[np.float64]  # (J, 3) world-frame unit axis of each joint, standing pose
+    # (J, 3) m/rad, each joint's foot velocity per unit joint rate, standing pose (zero for a
+    # joint in no leg): geometry.foot_motion, for sharing.mirror_flips
+    foot_motion: NDArray[np.float64]
     center: NDArray[np.float64]  # (J,) standing-pose angle of each joint, rad
     joint_range: NDArray[np.float64]  # (J, 2) rad; [-pi, pi] for unlimited joints
     init_qpos: NDArray[np.float64]  # (nq,) start of every episode: standing, feet on the floor

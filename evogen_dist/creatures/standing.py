@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist.creatures.geometry import (creature_geoms, floor_gaps, floor_touches,
-                                            foot_geoms)
+                                            foot_geoms, tip_geoms)
 from evogen_dist.creatures.records import Creature
 from evogen_dist.sharing import mirror_flips
 
@@ -40,17 +40,6 @@ REST_SECONDS = 1.0  # s the servos hold a pose before its floor contacts are rea
 # quadruped: 0.48 to 0.52), knees well bent.
 HEIGHT_FRACTION = 0.5
 _SEARCH = {"popsize": 8, "maxiter": 15, "seed": 1, "verbose": -9}
-
-
-def tip_geoms(model: mujoco.MjModel, last_joints: list[int]) -> list[NDArray[np.int_]]:
-    """(L,) geom ids of each leg's tip: the geoms of the bodies without children below its
-    last joint (a foot body under a shin, else the shin), where a standing leg touches down."""
-    parents = set(model.body_parentid[1:].tolist())
-    tips = []
-    for foot in foot_geoms(model, last_joints):
-        leaf = [g for g in foot if int(model.geom_bodyid[g]) not in parents]
-        tips.append(np.array(leaf or foot, dtype=np.int_))
-    return tips
 
 
 def rest(model: mujoco.MjModel, qpos: NDArray, ctrl: NDArray) -> mujoco.MjData:
@@ -97,7 +86,7 @@ def search_pose(creature: Creature) -> dict[str, float]:
     jid = np.array([model.joint(n).id for n in creature.joint_names])
     reference = legs[0]
     copies = [leg for leg in legs if len(leg.joints) == len(reference.joints)]
-    flips = mirror_flips(creature.joint_axes, copies, reference)
+    flips = mirror_flips(creature.joint_axes, copies, reference, creature.foot_motion)
     last = [int(jid[leg.joints[-1]]) for leg in legs]
     feet, tips = foot_geoms(model, last), tip_geoms(model, last)
     root = int(model.jnt_bodyid[np.flatnonzero(model.jnt_qposadr == creature.root_qposadr)[0]])
