@@ -3,9 +3,11 @@
 For every run file given (runs of `creature=mjcf`, e.g. those `bench/gaits.py --section byo
 --runs-dir DIR` keeps), renders a filmstrip of the gait's first 4 s with `evogen-analyze video
 --filmstrip` into docs/img/gallery/, replays the 60 s test (`evogen-analyze test --json`) and
-writes README's gallery (between <!-- gallery:start --> and <!-- gallery:end -->).
+writes README's gallery (between <!-- gallery:start --> and <!-- gallery:end -->) from its
+entries, which bench/results/gallery.json keeps.
 
     python bench/gallery.py DIR/*.h5 [--no-readme]
+    python bench/gallery.py DIR/go1-mirrored-seed0.h5 --update   # the others' entries kept
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import readme
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 IMAGES = ROOT / "docs" / "img" / "gallery"
+RESULTS = ROOT / "bench" / "results" / "gallery.json"
 MARKERS = readme.markers("gallery")
 
 
@@ -61,13 +64,13 @@ def picture(run: Path) -> dict:
             "speed_m_s": report["speed_m_s"], "fell": report["fell"]}
 
 
-def block(entries: list[dict], command: str) -> str:
+def block(entries: list[dict]) -> str:
     """README's gallery: one filmstrip per model, its 60 s test in the caption."""
-    date = datetime.now(timezone.utc).strftime("%Y-%m-%d")
+    made = list(dict.fromkeys((e["made_by"], e["date"]) for e in entries))
+    provenance = ", then ".join(f"`{command}` on {date}" for command, date in made)
     lines = [MARKERS[0], "### Gallery: the models above, walking", "",
              f"The first 4 s of each model's gait (`sharing=mirrored`, seed 0, the defaults "
-             f"but for the settings named), and its 60 s test. Made by `{command}` on {date}.",
-             ""]
+             f"but for the settings named), and its 60 s test. Made by {provenance}.", ""]
     for e in entries:
         verdict = "passes" if e["passed"] else "fails"
         named = f" (`{e['settings']}`)" if e["settings"] else ""
@@ -81,15 +84,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path, metavar="RUN.h5")
     parser.add_argument("--no-readme", action="store_true")
+    parser.add_argument("--update", action="store_true",
+                        help=f"keep the entries of {RESULTS.relative_to(ROOT)} of the models "
+                             "these runs do not picture again")
     args = parser.parse_args()
-    entries = []
-    for run in sorted(args.runs, key=model_name):
-        entries.append(picture(run))
+    command = " ".join(["python bench/gallery.py", *sys.argv[1:]])
+    date = datetime.now(timezone.utc).strftime("%Y-%m-%d")
+    names = {model_name(run) for run in args.runs}
+    entries = [e for e in json.loads(RESULTS.read_text())["entries"]
+               if e["name"] not in names] if args.update else []
+    for run in args.runs:
+        entries.append({**picture(run), "made_by": command, "date": date})
         print(f"{entries[-1]['name']}: {entries[-1]['image']}", flush=True)
-    text = block(entries, " ".join(["python bench/gallery.py", *sys.argv[1:]]))
+    entries.sort(key=lambda e: e["name"])
+    text = block(entries)
     if args.no_readme:
         print(text)
         return
+    RESULTS.write_text(json.dumps({"entries": entries}, indent=1) + "\n")
     readme.write_section("gallery", text)
 
 

@@ -1,0 +1,117 @@
+"""How fast a model's legs can walk it without flight: an upper bound in body lengths/s.
+
+A joint that sweeps +-A (rad) as a sinusoid at angular frequency w needs a peak torque of
+I A w^2, with I the joint's inertia at the standing pose (the diagonal of the joint-space
+inertia matrix, armature included). The servo's torque limit tau so caps the frequency at
+f = sqrt(tau / (I A)) / 2 pi (gravity and the ground's forces left out). In a gait without
+flight or slip the body moves at most as far per stride as a stance foot sweeps in x, dx (m,
+the foot's lowest point over the sweep): the speed is at most dx f. Smaller sweeps allow
+higher frequencies, so every sweep within the range is tried (60 steps of it) and the best
+kept. Each joint of the first leg gets its bound; their sum bounds the leg, since the foot's
+sweep is at most the sum of the joints' sweeps. A gait with flight phases (bounding,
+leaping) is not bound by it.
+
+    python bench/stride_bound.py bench/models/ant/ant.xml tests/data/ant_like.xml
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import mujoco
+import numpy as np
+
+from evogen_dist.config import CreatureConfig
+from evogen_dist.creatures import build_creature
+
+
+SAMPLES = 60  # angles across a joint's range
+
+
+def leg_tip(model: mujoco.MjModel, body: int) -> int:
+    """The deepest body of the unbranched chain below `body` (its first child each time)."""
+    children = np.flatnonzero(model.body_parentid == body)
+    while children.size:
+        body = int(children[0])
+        children = np.flatnonzero(model.body_parentid == body)
+    return body
+
+
+def foot_point(model: mujoco.MjModel, data: mujoco.MjData, tip: int) -> np.ndarray:
+    """(3,) the lowest point of the tip body's geoms at the pose in `data` (capsule and
+    cylinder ends, other geoms' centers), in the tip body's frame."""
+    points = []
+    for g in np.flatnonzero(model.geom_bodyid == tip):
+        center, axis = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)[:, 2]
+        if model.geom_type[g] in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER):
+            half = model.geom_size[g, 1]
+            points += [center + half * axis, center - half * axis]
+        else:
+            points.append(center)
+    lowest = min(points, key=lambda p: p[2])
+    return data.xmat[tip].reshape(3, 3).T @ (lowest - data.xpos[tip])
+
+
+def bounds(path: str) -> list[dict]:
+    """One row per joint of the first leg: its range, inertia, torque, and the sweep, its
+    frequency cap and foot travel in x that give the highest speed bound."""
+    creature = build_creature(CreatureConfig(name="mjcf", path=path), timestep=0.004)
+    model = creature.model()
+    data = mujoco.MjData(model)
+    data.qpos[:] = creature.init_qpos
+    mujoco.mj_forward(model, data)
+    inertia = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, inertia)
+    leg = creature.legs[0]
+    tip = leg_tip(model, int(model.jnt_bodyid[model.joint(creature.joint_names[leg.joints[-1]])
+                                               .id]))
+    foot = foot_point(model, data, tip)
+    rows = []
+    for j in leg.joints:
+        joint = model.joint(creature.joint_names[j]).id
+        low, high = creature.joint_range[j]
+        angles = np.linspace(low, high, SAMPLES + 1)
+        x = np.empty(len(angles))
+        for i, angle in enumerate(angles):
+            data.qpos[:] = creature.init_qpos
+            data.qpos[model.jnt_qposadr[joint]] = angle
+            mujoco.mj_kinematics(model, data)
+            x[i] = (data.xpos[tip] + data.xmat[tip].reshape(3, 3) @ foot)[0]
+        dof = int(model.jnt_dofadr[joint])
+        torque = float(model.actuator_forcerange[j, 1])
+        best = {"bound_bl_s": 0.0}
+        for width in range(1, SAMPLES + 1):  # a sweep over `width` samples of the range
+            amplitude = (high - low) * width / SAMPLES / 2
+            frequency = math.sqrt(torque / (inertia[dof, dof] * amplitude)) / (2 * math.pi)
+            sweep = max(np.ptp(x[i:i + width + 1]) for i in range(SAMPLES - width + 1))
+            if sweep * frequency / creature.body_length > best["bound_bl_s"]:
+                best = {"bound_bl_s": sweep * frequency / creature.body_length,
+                        "amplitude_deg": math.degrees(amplitude), "f_max_hz": frequency,
+                        "sweep_m": sweep}
+        rows.append({"model": path, "joint": creature.joint_names[j],
+                     "range_deg": np.degrees([low, high]).round(1).tolist(),
+                     "inertia": inertia[dof, dof], "armature": float(model.dof_armature[dof]),
+                     "torque": torque, "body_length": creature.body_length,
+                     "f_max_hz": 0.0, "sweep_m": 0.0, "amplitude_deg": 0.0, **best})
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("models", nargs="+", metavar="FILE.xml")
+    args = parser.parse_args()
+    for path in args.models:
+        rows = bounds(path)
+        for r in rows:
+            print(f"{path}  {r['joint']:<18} range {r['range_deg']} deg  I {r['inertia']:.4g} "
+                  f"kg m^2 (armature {r['armature']:.3g})  torque {r['torque']:.3g} N m  "
+                  f"best: +-{r['amplitude_deg']:.0f} deg at f <= {r['f_max_hz']:.2f} Hz, foot "
+                  f"sweep {r['sweep_m']:.3f} m  "
+                  f"-> <= {r['bound_bl_s']:.2f} BL/s (body length {r['body_length']:.3f} m)")
+        print(f"{path}: at most {sum(r['bound_bl_s'] for r in rows):.2f} body lengths/s "
+              "(the joints' bounds added)")
+
+
+if __name__ == "__main__":
+    main()
