@@ -399,6 +399,30 @@ def test_a_files_actuator_strengths_become_the_servos_torque_limits(tmp_path: Pa
     assert "servo torque limits derived for 1 joints" in said
 
 
+def test_a_position_servo_of_the_file_keeps_its_stiffness(tmp_path) -> None:
+    """A joint whose file actuator is a position servo with a force range keeps that servo's
+    kp (gear^2 x gain, as Spot-with-arm's kp 500 against our 6667 from its 1000 N m); one
+    without a force range gets ours, as do motors."""
+    text = (DATA / "ant_like.xml").read_text()
+    text = text.replace('<motor joint="FrontLeftHip"/>', '<position joint="FrontLeftHip" '
+                        'kp="10" gear="2" forcelimited="true" forcerange="-12 12"/>')
+    text = text.replace('<motor joint="FrontLeftKnee"/>',
+                        '<position joint="FrontLeftKnee" kp="40"/>')
+    (tmp_path / "ant_like.xml").write_text(text)
+    (tmp_path / "ant_like_legs.xml").write_text((DATA / "ant_like_legs.xml").read_text())
+    creature = build_creature(_mjcf(tmp_path / "ant_like.xml"), timestep=TIMESTEP)
+    model = creature.model()
+    kp = dict(zip(creature.joint_names, model.actuator_gainprm[:, 0]))
+    limit = dict(zip(creature.joint_names, model.actuator_forcerange[:, 1]))
+    assert kp["FrontLeftHip"] == pytest.approx(40.0) and limit["FrontLeftHip"] == \
+        pytest.approx(24.0)
+    ratio = CreatureConfig().kp_scale / CreatureConfig().torque_scale
+    for joint in ("FrontLeftKnee", "BackLeftHip"):  # no force range; a motor
+        assert kp[joint] == pytest.approx(ratio * limit[joint], rel=1e-5)
+    assert ("servo stiffness from the file's position servos: 1 of 8 joints, kp 40 to 40 "
+            "N m/rad") in creature.notes
+
+
 def test_mesh_crawler_assets_travel_with_the_xml() -> None:
     creature = build_creature(_mjcf(DATA / "mesh_crawler.xml"), timestep=TIMESTEP)
     assert creature.assets == {"hull.obj": (DATA / "meshes" / "hull.obj").read_bytes()}

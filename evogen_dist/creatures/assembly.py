@@ -42,8 +42,10 @@ def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
     derived_torque = cfg.torque_scale * tau_ref
     for joint in draft.joints:
         torque = draft.torque_limits.get(joint, derived_torque)
-        # A file's torque limit keeps the servo's stiffness in the built-ins' proportion to it.
-        kp = cfg.kp_scale * tau_ref * (torque / derived_torque if derived_torque > 0 else 1.0)
+        # A file's position servo keeps its stiffness; another torque limit from the file keeps
+        # the servo's stiffness in the built-ins' proportion to it.
+        kp = draft.stiffness.get(joint, cfg.kp_scale * tau_ref * (
+            torque / derived_torque if derived_torque > 0 else 1.0))
         _add_servo(spec, joint, joint_range_of(bare, bare.joint(joint).id), kp=kp,
                    torque=torque, dampratio=cfg.dampratio)
         spec.joint(joint).armature = max(spec.joint(joint).armature, armature)
@@ -70,7 +72,13 @@ def _servo_notes(draft: Draft, bare: mujoco.MjModel, derived_torque: float,
     if from_file:
         lines.append(f"servo torque limits from the file's actuators: {len(from_file)} of "
                      f"{len(ids)} joints, {min(from_file):.3g} to {max(from_file):.3g} N m; kp "
-                     "in the built-ins' proportion to them (kp_scale / torque_scale)")
+                     "in the built-ins' proportion to them (kp_scale / torque_scale)"
+                     + (", but the file's own on its position servos" if draft.stiffness
+                        else ""))
+    if draft.stiffness:
+        kp = list(draft.stiffness.values())
+        lines.append(f"servo stiffness from the file's position servos: {len(kp)} of "
+                     f"{len(ids)} joints, kp {min(kp):.3g} to {max(kp):.3g} N m/rad")
     if len(from_file) < len(ids):
         lines.append(f"servo torque limits derived for {len(ids) - len(from_file)} joints "
                      f"(the file's actuators give none): torque_scale x m g h = "

@@ -46,6 +46,8 @@ def load_mjcf(cfg: CreatureConfig) -> Draft:
                                   "the file's qpos0 (it has no keyframe home)")
              + (f", with creature.pose for {', '.join(pose)}" if pose else "")]
     torque_limits = file_torque_limits(original, hinges)
+    stiffness = {joint: kp for joint, kp in file_stiffness(original, hinges).items()
+                 if joint in torque_limits}  # the file's servo, strength and stiffness
     for element in [*spec.actuators, *spec.sensors, *spec.keys]:
         spec.delete(element)
     removed = _drop_scenery(spec, root, original)
@@ -56,7 +58,8 @@ def load_mjcf(cfg: CreatureConfig) -> Draft:
             home = _home_without_scenery(home, original, compile_spec(spec, label))
     legs = _legs_from_config(cfg, hinges) if cfg.legs else _legs_from_tree(root)
     return Draft(creature_label(cfg.name, path), spec, root, hinges, legs, pose, home, [], assets,
-                 label, torque_limits=torque_limits, notes=notes, imported=True)
+                 label, torque_limits=torque_limits, stiffness=stiffness, notes=notes,
+                 imported=True)
 
 
 def file_torque_limits(model: mujoco.MjModel, hinges: list[str]) -> dict[str, float]:
@@ -86,6 +89,25 @@ def file_torque_limits(model: mujoco.MjModel, hinges: list[str]) -> dict[str, fl
         if strengths and max(strengths) > 0:
             limits[name] = max(strengths)
     return limits
+
+
+def file_stiffness(model: mujoco.MjModel, hinges: list[str]) -> dict[str, float]:
+    """{hinge: kp (N m/rad)} of the file's position servos on a joint (a fixed gain with the
+    affine bias -gain x length: force = kp (ctrl - q)), gear^2 x gain; the stiffest where a
+    joint has several."""
+    stiffness: dict[str, float] = {}
+    for name in hinges:
+        joint = model.joint(name).id
+        servos = np.flatnonzero((model.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT)
+                                & (model.actuator_trnid[:, 0] == joint)
+                                & (model.actuator_gaintype == mujoco.mjtGain.mjGAIN_FIXED)
+                                & (model.actuator_biastype == mujoco.mjtBias.mjBIAS_AFFINE))
+        kp = [float(model.actuator_gear[a, 0] ** 2 * model.actuator_gainprm[a, 0])
+              for a in servos if model.actuator_gainprm[a, 0] > 0
+              and model.actuator_biasprm[a, 1] == -model.actuator_gainprm[a, 0]]
+        if kp:
+            stiffness[name] = max(kp)
+    return stiffness
 
 
 def _drop_scenery(spec: mujoco.MjSpec, root: mujoco.MjsBody, model: mujoco.MjModel

@@ -89,6 +89,9 @@ class Draft:
     # A user's file (creature=mjcf): joint -> its actuators' torque limit, N m (creatures.mjcf),
     # notes on what was taken from it; its search intervals come from its shape.
     torque_limits: dict[str, float] = field(default_factory=dict)
+    # ... joint -> the stiffness of the file's position servo where its torque limit is the
+    # file's too (N m/rad)
+    stiffness: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     imported: bool = False
 
