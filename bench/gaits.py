@@ -47,8 +47,8 @@ def row_label(creature: str) -> str:
     model of bench/models.py, whose file names alone can clash: dm_quadruped/quadruped.xml)."""
     if not creature.endswith(".xml"):
         return creature
-    path = Path(creature).resolve()
-    return (str(path.relative_to(MODELS)) if path.is_relative_to(MODELS) else path.name)
+    path, models = Path(creature).resolve(), MODELS.resolve()  # bench/models may be a link
+    return (str(path.relative_to(models)) if path.is_relative_to(models) else path.name)
 
 
 def run_file(folder: Path, creature: str, sharing: str, seed: int, extra: list[str]) -> Path:
@@ -60,10 +60,11 @@ def run_file(folder: Path, creature: str, sharing: str, seed: int, extra: list[s
 
 
 def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
-                   extra: list[str], reuse: bool = False) -> dict:
+                   extra: list[str], reuse: bool = False, turn: float = 0.0) -> dict:
     """One run and its 60 s test: the test's JSON plus learning wall time (s). `creature` is
     a built-in's name or an MJCF file. reuse: a finished run file of the same name in
-    `folder` is tested instead of learning again (its learning time is the one it logged)."""
+    `folder` is tested instead of learning again (its learning time is the one it logged).
+    turn: deg, also the steering test commanded to +turn and -turn at TURN_AT s."""
     path = run_file(folder, creature, sharing, seed, extra)
     row = {"creature": row_label(creature), "sharing": sharing, "seed": seed}
     if reuse and path.exists():
@@ -95,8 +96,20 @@ def learn_and_test(creature: str, sharing: str, seed: int, folder: Path,
         return {**row, **FAILED, "error": f"evogen-analyze robust exited {robust.returncode}: "
                 f"{robust.stderr.strip()[-300:]}"}
     replays = json.loads(robust.stdout)
-    return {**row, **{k: report[k] for k in REPORT_KEYS}, "pattern": pattern_of(report),
-            "robust_passed": replays["passed"], "robust_total": replays["replays_total"]}
+    row = {**row, **{k: report[k] for k in REPORT_KEYS}, "pattern": pattern_of(report),
+           "robust_passed": replays["passed"], "robust_total": replays["replays_total"]}
+    if turn:
+        held = 0
+        for sign in (1, -1):  # --heading=-90@20: "=" so that argparse takes the minus sign
+            steer = subprocess.run([str(BIN / "evogen-analyze"), "test", str(path), "--seconds",
+                                    "60", f"--heading={sign * turn:g}@{TURN_AT:g}", "--json",
+                                    "--no-progress"], capture_output=True, text=True)
+            if steer.returncode not in (0, 1):
+                return {**row, **FAILED, "error": f"evogen-analyze test --heading exited "
+                        f"{steer.returncode}: {steer.stderr.strip()[-300:]}"}
+            held += bool(json.loads(steer.stdout)["passed"])
+        row.update(turns_passed=held, turns_total=2, turn_deg=turn)
+    return row
 
 
 def pattern_of(report: dict) -> str | None:
@@ -110,6 +123,7 @@ def pattern_of(report: dict) -> str | None:
 
 
 ROBUST_SEED = 101  # `evogen-analyze robust --seed`: starts no run learned on
+TURN_AT = 20.0  # s, when --turn's steering test commands the new heading
 
 
 def target_of(overrides: list[str]) -> float | None:
@@ -155,6 +169,15 @@ def robust_share(group: list[dict]) -> str:
             f"{sum(r['robust_total'] for r in measured)}")
 
 
+def turns_share(group: list[dict]) -> str:
+    """The steering tests passed over a group's runs ("-" where none was made)."""
+    measured = [r for r in group if r.get("turns_total")]
+    if not measured:
+        return "-"
+    return (f"{sum(r['turns_passed'] for r in measured)}/"
+            f"{sum(r['turns_total'] for r in measured)}")
+
+
 def table(rows: list[dict]) -> str:
     """Markdown: one line per creature x sharing, means over seeds."""
     lines = ["| creature | sharing | seeds passing | robustness replays passing | speed (BL/s) "
@@ -176,6 +199,11 @@ def table(rows: list[dict]) -> str:
             return f"{values[0]:.{digits}f}"
         return f"{statistics.mean(values):.{digits}f} ± {statistics.stdev(values):.{digits}f}"
 
+    turns = any(r.get("turns_total") for r in rows)
+    if turns:  # rows put to the steering test: its turns passed
+        lines[0] = lines[0].replace("| robustness replays passing |",
+                                    "| robustness replays passing | turns held |")
+        lines[1] += " --- |"
     targets = any(target_of(r.get("settings", [])) is not None for r in rows)
     if targets:  # rows asked for a speed: how far from it they landed
         lines[0] = lines[0].replace("| speed (m/s) |", "| speed (m/s) | off target |")
@@ -192,6 +220,7 @@ def table(rows: list[dict]) -> str:
         lines.append(
             f"| {creature} | {sharing} |{shown} {len(passing)}/{len(group)} "
             f"({', '.join(passing) or 'none'}{error_note}) | {robust_share(group)} | "
+            f"{turns_share(group) + ' | ' if turns else ''}"
             f"{mean_sd([r['speed_bl_s'] for r in group])} | "
             f"{mean_sd([r['speed_m_s'] for r in group])} | {off + ' | ' if targets else ''}"
             f"{sum(r['fell'] for r in group)} | {mean_sd([r['drift_ratio'] for r in group])} | "
@@ -234,6 +263,12 @@ def write_readme(rows: list[dict], extra: list[str], section: str) -> None:
     robust_note = (f", and `evogen-analyze robust RUN.h5 --seed {ROBUST_SEED}` (the same test "
                    "from 10 random starts and with a 0.5 m/s push to each side)"
                    if any(r.get("robust_total") for r in rows) else "")
+    turns = {r["turn_deg"] for r in rows if r.get("turns_total")}
+    if turns:
+        robust_note += "".join(
+            f", and for the rows with turns held `evogen-analyze test RUN.h5 --heading=+{t:g}@"
+            f"{TURN_AT:g}` and `--heading=-{t:g}@{TURN_AT:g}` (the heading reached within 10 s "
+            "of the command and held within 10°, no fall)" for t in sorted(turns))
     block = (
         f"{start}\n## {heading}\n\n"
         f"Each row: {how} ({budget}) on a 2-core machine, then `evogen-analyze test RUN.h5 "
@@ -285,6 +320,9 @@ def main() -> None:
     parser.add_argument("--reuse", action="store_true",
                         help="test the finished run files already in --runs-dir instead of "
                              "learning them again")
+    parser.add_argument("--turn", type=float, default=0.0, metavar="DEG",
+                        help="also `evogen-analyze test --heading +-DEG@20` of each gait (a "
+                             "column of the turns held)")
     parser.add_argument("--update", action="store_true",
                         help="keep the rows in --out that this grid does not measure again "
                              "(the same overrides only)")
@@ -317,7 +355,7 @@ def main() -> None:
         folder = args.runs_dir or Path(scratch)
         folder.mkdir(parents=True, exist_ok=True)
         for creature, sharing, seed in grid:
-            row = learn_and_test(creature, sharing, seed, folder, extra, args.reuse)
+            row = learn_and_test(creature, sharing, seed, folder, extra, args.reuse, args.turn)
             rows.append({**row, "settings": args.set, "made_by": command,
                          "date": datetime.now(timezone.utc).strftime("%Y-%m-%d")})
             save(out, rows, extra)

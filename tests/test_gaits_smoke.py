@@ -38,16 +38,27 @@ def test_gaits_script_learns_tests_and_tabulates(tmp_path):
     assert "| footfall pattern |" in proc.stdout
     assert proc.stdout.splitlines()[-1].endswith(f"| {rows[0]['pattern']} 1 |")
 
+    # A creature that is neither a built-in nor a file is refused before anything is learned,
+    # and the rows are kept as they are.
+    before = out.read_text()
+    for wrong in ("dm_quadruped", str(tmp_path / "missing.xml")):
+        proc = subprocess.run(
+            [sys.executable, str(ROOT / "bench" / "gaits.py"), "--creatures", wrong,
+             "--seeds", "0", "--no-readme", "--out", str(out), "--update"],
+            capture_output=True, text=True, timeout=60, cwd=tmp_path)
+        assert proc.returncode != 0 and len(proc.stderr.strip().splitlines()) == 1
+        assert "--creatures" in proc.stderr and out.read_text() == before
     # --update keeps that row; a run that cannot start becomes a failing row with its error,
     # and the grid goes on.
-    missing = tmp_path / "missing.xml"
+    broken = tmp_path / "broken.xml"
+    broken.write_text("<mujoco><worldbody><body>")
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "bench" / "gaits.py"), "--creatures", str(missing),
+        [sys.executable, str(ROOT / "bench" / "gaits.py"), "--creatures", str(broken),
          "--sharing", "mirrored", "--seeds", "0", "--generations", "2", "--no-readme",
          "--out", str(out), "--update"], capture_output=True, text=True, timeout=300,
         cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     rows = json.loads(out.read_text())["rows"]
-    assert [r["creature"] for r in rows] == ["hexapod", "missing.xml"]
+    assert [r["creature"] for r in rows] == ["hexapod", "broken.xml"]
     assert rows[1]["passed"] is False and "evogen-dist exited 2" in rows[1]["error"]
-    assert "| missing.xml | mirrored | 0/1 (none; error: 0) |" in proc.stdout
+    assert "| broken.xml | mirrored | 0/1 (none; error: 0) |" in proc.stdout
