@@ -160,22 +160,14 @@ def settings_of(row: dict) -> str:
     return " ".join(row.get("settings", []))
 
 
-def robust_share(group: list[dict]) -> str:
-    """The robustness replays passing over a group's runs ("-" for rows made before)."""
-    measured = [r for r in group if r.get("robust_total")]
+def share(group: list[dict], what: str) -> str:
+    """Passed of total over a group's runs of `what` ("robust": the robustness replays,
+    "turns": the steering tests), "-" for rows made without them."""
+    measured = [r for r in group if r.get(f"{what}_total")]
     if not measured:
         return "-"
-    return (f"{sum(r['robust_passed'] for r in measured)}/"
-            f"{sum(r['robust_total'] for r in measured)}")
-
-
-def turns_share(group: list[dict]) -> str:
-    """The steering tests passed over a group's runs ("-" where none was made)."""
-    measured = [r for r in group if r.get("turns_total")]
-    if not measured:
-        return "-"
-    return (f"{sum(r['turns_passed'] for r in measured)}/"
-            f"{sum(r['turns_total'] for r in measured)}")
+    return (f"{sum(r[f'{what}_passed'] for r in measured)}/"
+            f"{sum(r[f'{what}_total'] for r in measured)}")
 
 
 def table(rows: list[dict]) -> str:
@@ -219,8 +211,8 @@ def table(rows: list[dict]) -> str:
         error_note = f"; error: {', '.join(errors)}" if errors else ""
         lines.append(
             f"| {creature} | {sharing} |{shown} {len(passing)}/{len(group)} "
-            f"({', '.join(passing) or 'none'}{error_note}) | {robust_share(group)} | "
-            f"{turns_share(group) + ' | ' if turns else ''}"
+            f"({', '.join(passing) or 'none'}{error_note}) | {share(group, 'robust')} | "
+            f"{share(group, 'turns') + ' | ' if turns else ''}"
             f"{mean_sd([r['speed_bl_s'] for r in group])} | "
             f"{mean_sd([r['speed_m_s'] for r in group])} | {off + ' | ' if targets else ''}"
             f"{sum(r['fell'] for r in group)} | {mean_sd([r['drift_ratio'] for r in group])} | "
