@@ -24,33 +24,27 @@ import numpy as np
 
 from evogen_dist.config import CreatureConfig
 from evogen_dist.creatures import build_creature
+from evogen_dist.creatures.geometry import tip_geoms
 
 
 SAMPLES = 60  # angles across a joint's range
 
 
-def leg_tip(model: mujoco.MjModel, body: int) -> int:
-    """The deepest body of the unbranched chain below `body` (its first child each time)."""
-    children = np.flatnonzero(model.body_parentid == body)
-    while children.size:
-        body = int(children[0])
-        children = np.flatnonzero(model.body_parentid == body)
-    return body
-
-
-def foot_point(model: mujoco.MjModel, data: mujoco.MjData, tip: int) -> np.ndarray:
-    """(3,) the lowest point of the tip body's geoms at the pose in `data` (capsule and
-    cylinder ends, other geoms' centers), in the tip body's frame."""
+def foot_point(model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray
+               ) -> tuple[int, np.ndarray]:
+    """The body of the lowest point of `geoms` at the pose in `data` (capsule and cylinder
+    ends, other geoms' centers) and that point (3,) in the body's frame."""
     points = []
-    for g in np.flatnonzero(model.geom_bodyid == tip):
+    for g in geoms:
         center, axis = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)[:, 2]
         if model.geom_type[g] in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER):
             half = model.geom_size[g, 1]
-            points += [center + half * axis, center - half * axis]
+            points += [(g, center + half * axis), (g, center - half * axis)]
         else:
-            points.append(center)
-    lowest = min(points, key=lambda p: p[2])
-    return data.xmat[tip].reshape(3, 3).T @ (lowest - data.xpos[tip])
+            points.append((g, center))
+    geom, lowest = min(points, key=lambda p: p[1][2])
+    body = int(model.geom_bodyid[geom])
+    return body, data.xmat[body].reshape(3, 3).T @ (lowest - data.xpos[body])
 
 
 def bounds(path: str) -> list[dict]:
@@ -64,9 +58,8 @@ def bounds(path: str) -> list[dict]:
     inertia = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, inertia)
     leg = creature.legs[0]
-    tip = leg_tip(model, int(model.jnt_bodyid[model.joint(creature.joint_names[leg.joints[-1]])
-                                               .id]))
-    foot = foot_point(model, data, tip)
+    last = model.joint(creature.joint_names[leg.joints[-1]]).id
+    tip, foot = foot_point(model, data, tip_geoms(model, [last])[0])
     rows = []
     for j in leg.joints:
         joint = model.joint(creature.joint_names[j]).id

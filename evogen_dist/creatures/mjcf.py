@@ -70,10 +70,8 @@ def file_torque_limits(model: mujoco.MjModel, hinges: list[str]) -> dict[str, fl
     limits: dict[str, float] = {}
     for name in hinges:
         joint = model.joint(name).id
-        on_joint = np.flatnonzero((model.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT)
-                                  & (model.actuator_trnid[:, 0] == joint))
         strengths = []
-        for a in on_joint:
+        for a in _joint_actuators(model, joint):
             forces = []  # the actuator's largest force, by each limit that applies
             if model.actuator_forcelimited[a]:
                 forces.append(float(np.abs(model.actuator_forcerange[a]).max()))
@@ -97,17 +95,21 @@ def file_stiffness(model: mujoco.MjModel, hinges: list[str]) -> dict[str, float]
     joint has several."""
     stiffness: dict[str, float] = {}
     for name in hinges:
-        joint = model.joint(name).id
-        servos = np.flatnonzero((model.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT)
-                                & (model.actuator_trnid[:, 0] == joint)
-                                & (model.actuator_gaintype == mujoco.mjtGain.mjGAIN_FIXED)
-                                & (model.actuator_biastype == mujoco.mjtBias.mjBIAS_AFFINE))
         kp = [float(model.actuator_gear[a, 0] ** 2 * model.actuator_gainprm[a, 0])
-              for a in servos if model.actuator_gainprm[a, 0] > 0
+              for a in _joint_actuators(model, model.joint(name).id)
+              if model.actuator_gaintype[a] == mujoco.mjtGain.mjGAIN_FIXED
+              and model.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_AFFINE
+              and model.actuator_gainprm[a, 0] > 0
               and model.actuator_biasprm[a, 1] == -model.actuator_gainprm[a, 0]]
         if kp:
             stiffness[name] = max(kp)
     return stiffness
+
+
+def _joint_actuators(model: mujoco.MjModel, joint: int) -> NDArray[np.int_]:
+    """Ids of the actuators that drive `joint` directly (joint transmission)."""
+    return np.flatnonzero((model.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT)
+                          & (model.actuator_trnid[:, 0] == joint))
 
 
 def _drop_scenery(spec: mujoco.MjSpec, root: mujoco.MjsBody, model: mujoco.MjModel
