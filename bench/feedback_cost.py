@@ -4,12 +4,14 @@ Per creature, for what a rank evaluates each generation under the default object
 share P = popsize / 2 of the candidates, each scored on the nominal and the perturbed
 episodes), five timings of the same genomes, interleaved:
 
-- reflex: `Evaluator.evaluate` with feedback.law=reflex, called as a run calls it: on the
-  share's chunks of `Evaluator.chunk` candidates (4), the work queue's unit (workqueue.py).
-  Every control tick (50 Hz, 5 steps at 4 ms) the law reads each episode's state and sets
-  the tick's targets, and one `mujoco.rollout` call steps a chunk's episodes together;
-- reflex, one call: the same on the whole share at once (every episode of the share in one
-  batch), what the batching could give without the work queue;
+- reflex: feedback.law=reflex as a rank evaluates it in a run: the share's candidates, one
+  at a time (the work queue's unit, `Evaluator.chunk`), added to the rank's CandidateStream
+  whenever it has a free slot, as the cluster's workers do (cluster.py). Every control tick
+  (50 Hz, 5 steps at 4 ms) the law reads each episode's state and sets the tick's targets,
+  and one `mujoco.rollout` call steps the episodes in the stream's slots together
+  (STREAM_EPISODES), new episodes starting as others end;
+- reflex, one call: `Evaluator.evaluate` on the whole share at once (every episode of the
+  share in one batch), what the batching gives with no limit on its size;
 - open loop: `Evaluator.evaluate` with feedback.law=open_loop (targets computed up front,
   one rollout call per episode chunk);
 - raw: one `mujoco.rollout` call per episode over its whole precomputed (T, nu) open-loop
@@ -105,18 +107,24 @@ def bench_creature(creature: str, reps: int) -> dict:
                                state=state_out[:, :n], sensordata=sensor_out[:, :n])
 
     pieces = chunks(share, reflex_ev.chunk)  # as the work queue cuts a share
+    stream = reflex_ev.population_work(ranks=2)
 
-    def chunked() -> None:
-        for lo, hi in pieces:
-            reflex_ev.evaluate(reflex_genomes[lo:hi])
+    def streamed() -> None:  # as cluster.py's workers feed their stream
+        todo = list(pieces)
+        while todo or stream.busy:
+            while todo and (stream.hungry or not stream.busy):
+                lo, hi = todo.pop(0)
+                stream.add(lo, reflex_genomes[lo:hi])
+            stream.step()
 
     times = benchlib.interleave({
-        "reflex": chunked,
+        "reflex": streamed,
         "reflex, one call": lambda: reflex_ev.evaluate(reflex_genomes),
         "open loop": lambda: open_ev.evaluate(genomes),
         "raw": raw,
         "ticked": ticked}, reps=reps, warmup=2)
     out = {"share": share, "chunks": [hi - lo for lo, hi in pieces],
+           "stream_episodes": stream.capacity,
            "episodes_per_candidate": len(plans), "steps": steps,
            "control_tick_steps": reflex_ev.reflex.tick,
            "control_rate_hz": 1.0 / (reflex_ev.reflex.tick * model.opt.timestep),
@@ -151,8 +159,8 @@ def main() -> None:
             at_least=GOAL,
             how=(f"Evaluator.evaluate, feedback.law=reflex at {r['control_rate_hz']:g} Hz, of a "
                  f"rank's share ({r['share']} genomes x {r['episodes_per_candidate']} "
-                 f"episodes) in the work queue's chunks of "
-                 f"{', '.join(map(str, r['chunks']))} genomes, as a run evaluates it, vs one "
+                 f"episodes) through the rank's stream of {r['stream_episodes']} episodes "
+                 f"in chunks of {r['chunks'][0]}, as a run evaluates it, vs one "
                  f"mujoco.rollout call per episode over its open-loop targets; the whole "
                  f"share in one call {r['reflex, one call']['ratio_cpu']['median']:.3f}, "
                  f"open loop beside it "
@@ -162,11 +170,12 @@ def main() -> None:
         ticked, whole = r["ticked"]["over_raw_cpu"], r["reflex, one call"]["over_raw_cpu"]
         reflex = r["reflex"]["over_raw_cpu"]
         where.append(f"{creature}: MuJoCo stepped per tick {ticked - 1:+.1%}, the law, the "
-                     f"loop, the summaries and the costs {whole - ticked:+.1%}, the chunks "
+                     f"loop, the summaries and the costs {whole - ticked:+.1%}, the stream "
                      f"instead of one call {reflex - whole:+.1%}")
     note = ("Closed-loop cost, where the time goes beyond raw stepping (medians of the paired "
             "ratios to raw; the episodes of a share stepped together, one rollout call per "
-            "50 Hz tick, the whole share or a chunk at a time, the solver started cold at "
+            "50 Hz tick, the whole share at once or through the rank's stream, whose slots "
+            "take a new episode as one ends, the solver started cold at "
             "every tick so that an episode does not depend on the batch): "
             f"{'; '.join(where)}; {load}.")
     benchlib.finish("feedback_cost", "Closed-loop cost", machine, figures,

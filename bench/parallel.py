@@ -407,9 +407,10 @@ def main() -> None:
             "load imbalance, -n 2, early stop on", imbalance, unit="fraction",
             at_most=IMBALANCE_GOAL,
             how=("per generation: the busiest rank's summed eval_time_s minus the mean "
-                 "rank's, over the generation's period, summed (the work queue: chunks of "
-                 "Evaluator.chunk candidates, 1 open loop and 4 reflex, handed out as ranks "
-                 "finish)")),
+                 "rank's, over the generation's period, summed (the work queue: single "
+                 "candidates handed out as ranks finish; under the reflex law each rank "
+                 "steps up to evaluate.STREAM_EPISODES episodes together, a candidate "
+                 "starting as soon as its episodes fit)")),
         benchlib.figure(
             "dispatch overhead per candidate, -n 2", d2 / zero[2]["popsize"] * 1e6,
             unit="us (zero-cost evaluator)",
@@ -432,13 +433,13 @@ def main() -> None:
                  "see the table below")))
     machine_gave = ("the machine gave both cores" if hw >= 1.8 else
                     "the shared machine did not give us a second full core")
-    default = benchlib.evaluator()
-    chunk = default.chunk
-    default.close()
+    from evogen_dist.evaluate import STREAM_EPISODES
+
     note = (f"Parallel: at -n 2 a candidate took {slowdown:.2f}x as long to evaluate as at "
             f"-n 1 (the same candidates; -n 1 evaluates a population in one call, which "
-            f"under the reflex law steps all of its episodes in one batch, -n 2 in the work "
-            f"queue's chunks of {chunk} candidates), and 2 independent processes got "
+            f"under the reflex law steps all of its episodes in one batch, -n 2 through each "
+            f"rank's stream of {STREAM_EPISODES} episodes, whose slots take a new candidate's "
+            f"episodes as others end), and 2 independent processes got "
             f"{hw:.2f}x the "
             f"throughput of one: {machine_gave} (load average "
             f"{machine['load_average_at_start'][0]:.1f} at the start). Our own losses: load "

@@ -4,13 +4,16 @@ Rank 0 (the master) drives; every rank, the master included, evaluates each popu
 genomes go out to every rank as float64, sent without blocking (so that the master's wait
 for a rank that stopped, even before it took them, is bounded like the rest); then the
 master hands out chunks of candidate indices as ranks finish (workqueue.py: the work
-balances itself whatever early stop makes a candidate cost), each worker holding the chunk
-it evaluates and the next. A worker answers for each chunk with its rows [cost, terms...,
-diverged, fell, distance, seconds] (float64), or with its error's text, or with "skipped"
-for a chunk another rank took over. The master's main thread does its MPI (hands out, takes
-in, releases) while a second thread evaluates the master's own chunks. Control messages
-(start a job, evaluate generation g, stop) are small broadcasts. The gait choice's
-validation replays are spread the same way (`map_rows`), a candidate at a time.
+balances itself whatever early stop makes a candidate cost), each worker holding the chunks
+it evaluates and the next. A rank evaluates through a RowStream: one chunk at a time, or
+(evaluate.CandidateStream, under the reflex law) several at once, a chunk's episodes
+starting as others end, so that the rank's batch stays full. A worker answers for each
+chunk with its rows [cost, terms..., diverged, fell, distance, seconds] (float64), or with
+its error's text (then it skips the others it holds), or with "skipped" for a chunk another
+rank took over. The master's main thread does its MPI (hands out, takes in, releases) while
+a second thread evaluates the master's own chunks. Control messages (start a job, evaluate
+generation g, stop) are small broadcasts. The gait choice's validation replays are spread
+the same way (`map_rows`), a candidate at a time.
 
 A failure while evaluating on any rank is caught there, reported, and raised on the master as
 EvaluationFailed naming the rank, generation, candidate and exception; the master then tells
@@ -26,7 +29,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Protocol
 
 import numpy as np
 from mpi4py import MPI
@@ -124,20 +127,18 @@ class Cluster:
         return sorted(pending)  # the job ends by abort then: the receives go with it
 
     # -- populations -------------------------------------------------------------------------
-    def evaluate(self, evaluate: Callable[[NDArray], Evaluation], genomes: NDArray | None,
-                 generation: int, n_candidates: int, n_genes: int, n_terms: int, *,
-                 chunk: int = 1, timeout: float | None = None,
+    def evaluate(self, evaluate: Callable[[NDArray], Evaluation] | EvaluationStream,
+                 genomes: NDArray | None, generation: int, n_candidates: int, n_genes: int,
+                 n_terms: int, *, chunk: int = 1, timeout: float | None = None,
                  meanwhile: Callable[[], None] | None = None) -> Gathered | None:
         """Collective: evaluate (P, D) genomes of the master on every rank (`map_rows`), in
-        chunks of `chunk` candidates. Returns Gathered on the master, None elsewhere.
-        `generation` (0-based, as in the run file) only labels error messages; `meanwhile`
-        as map_rows'."""
-        def rows_of(genomes: NDArray) -> NDArray:
-            result = evaluate(genomes)
-            return np.column_stack([result.costs, result.terms, result.diverged, result.fell,
-                                    result.distance, result.eval_time_s])
-
-        mapped = self.map_rows(rows_of, genomes, n_candidates, n_genes, 5 + n_terms,
+        chunks of `chunk` candidates, each rank through `evaluate` (a function of a chunk, or
+        a stream that keeps several chunks in flight). Returns Gathered on the master, None
+        elsewhere. `generation` (0-based, as in the run file) only labels error messages;
+        `meanwhile` as map_rows'."""
+        work = (_EvaluationRows(evaluate) if not callable(evaluate)
+                else lambda genomes: _rows(evaluate(genomes)))
+        mapped = self.map_rows(work, genomes, n_candidates, n_genes, 5 + n_terms,
                                chunk=chunk, timeout=timeout, label=f"generation {generation}",
                                meanwhile=meanwhile)
         if mapped is None:
@@ -148,25 +149,27 @@ class Cluster:
             diverged=rows[:, 1 + n_terms].astype(bool), fell=rows[:, 2 + n_terms].astype(bool),
             distance=rows[:, 3 + n_terms], eval_time_s=rows[:, 4 + n_terms]), rank)
 
-    def map_rows(self, function: Callable[[NDArray], NDArray], items: NDArray | None,
-                 n_items: int, item_width: int, width: int, *, chunk: int = 1,
-                 timeout: float | None = None, label: str = "",
+    def map_rows(self, function: Callable[[NDArray], NDArray] | RowStream,
+                 items: NDArray | None, n_items: int, item_width: int, width: int, *,
+                 chunk: int = 1, timeout: float | None = None, label: str = "",
                  meanwhile: Callable[[], None] | None = None) -> tuple[NDArray, NDArray] | None:
         """Collective: send items (n, item_width) float64 from the master to every rank,
-        apply function ((k, item_width) -> (k, width) float64) to chunks of `chunk` of them
-        handed out as ranks finish (workqueue.py), gather the rows. Returns rows (n, width)
-        and each item's rank (n,) on the master, None elsewhere. `label` ("generation 3")
-        begins error messages. On the master, `timeout` (s from the call) bounds the wait for
-        every rank's answers, and `meanwhile()` runs on this thread once every rank has work
-        (with one rank, before its own): the master's other business, off the ranks' path.
-        Its exception is raised once the ranks have answered, so that the exchange ends as
-        usual (after a silent rank's RankUnresponsive, though, which aborts the job)."""
+        apply function ((k, item_width) -> (k, width) float64, or a RowStream) to chunks of
+        `chunk` of them handed out as ranks finish (workqueue.py), gather the rows (with one
+        rank, all of them as one chunk). Returns rows (n, width) and each item's rank (n,) on
+        the master, None elsewhere. `label` ("generation 3") begins error messages. On the
+        master, `timeout` (s from the call) bounds the wait for every rank's answers, and
+        `meanwhile()` runs on this thread once every rank has work (with one rank, before
+        its own): the master's other business, off the ranks' path. Its exception is raised
+        once the ranks have answered, so that the exchange ends as usual (after a silent
+        rank's RankUnresponsive, though, which aborts the job)."""
         started = time.monotonic()
+        work = _OneAtATime(function) if callable(function) else function
         items = (np.ascontiguousarray(items, dtype=np.float64) if self.is_master
                  else np.empty((n_items, item_width)))
         if not self.is_master:
             self.comm.Recv(items, source=0, tag=_POPULATION)
-            self._serve(function, items, label, chunk, width)
+            self._serve(work, items, label, chunk, width)
             return None
         # Not a Bcast: a message this size goes by rendezvous, and a blocking send to a
         # stopped rank would wait forever, before the timeout below begins to count.
@@ -176,19 +179,23 @@ class Cluster:
         rank = np.zeros(n_items, dtype=np.int32)
         if self.size == 1:
             failed = _attempt(meanwhile)
-            error = _apply(function, items, 0, label, rows)
+            queue = WorkQueue(len(items), max(1, len(items)), 0)  # all of them at once
+            outcome = _Outcome()
+            _evaluate_own(work, items, label, queue, rows, rank, outcome)
+            if outcome.crashed is not None:
+                raise outcome.crashed
+            error = outcome.failures.get(0)
             if failed is not None:
                 raise failed
             if error is not None:
                 raise EvaluationFailed(f"rank 0: {error}")
         else:
             deadline = None if timeout is None else started + timeout
-            self._share(function, items, label, chunk, rows, rank, deadline, started,
-                        meanwhile)
+            self._share(work, items, label, chunk, rows, rank, deadline, started, meanwhile)
             MPI.Request.Waitall(sent)  # complete: every worker answered, so it took them
         return rows, rank
 
-    def _share(self, function: Callable[[NDArray], NDArray], items: NDArray, label: str,
+    def _share(self, work: RowStream, items: NDArray, label: str,
                chunk: int, rows: NDArray, rank: NDArray,
                deadline: float | None, started: float,
                meanwhile: Callable[[], None] | None) -> None:
@@ -197,7 +204,8 @@ class Cluster:
         of the same queue; fill rows (n, width) and rank (n,); run meanwhile() once every
         rank has work. Raises RankUnresponsive for a rank silent past `deadline`, then
         meanwhile's exception, then EvaluationFailed for the lowest failing rank."""
-        queue = WorkQueue(len(items), chunk, self.size - 1)
+        queue = WorkQueue(len(items), chunk, self.size - 1, prefetch=work.prefetch,
+                          takeover=work.takeover)
         outcome = _Outcome()
         released: set[int] = set()
         handing_out = time.thread_time()
@@ -205,7 +213,7 @@ class Cluster:
             self._give(queue, worker, released)
         self.dispatch_busy_s += time.thread_time() - handing_out
         own = threading.Thread(target=_evaluate_own, daemon=True,
-                               args=(function, items, label, queue, rows, rank, outcome))
+                               args=(work, items, label, queue, rows, rank, outcome))
         own.start()
         try:
             failed = _attempt(meanwhile)
@@ -286,15 +294,26 @@ class Cluster:
     def _control(self, worker: int, kind: int, piece: tuple[int, int] = (0, 0)) -> None:
         self.comm.Send(np.array([kind, *piece], dtype=np.int64), dest=worker, tag=_CONTROL)
 
-    def _serve(self, function: Callable[[NDArray], NDArray], items: NDArray, label: str,
-               chunk: int, width: int) -> None:
-        """Worker: evaluate the chunks the master assigns, in order, answering for each (its
-        rows, its error, or that it was skipped), until released."""
-        held: deque[tuple[int, int]] = deque()
+    def _serve(self, work: RowStream, items: NDArray, label: str, chunk: int,
+               width: int) -> None:
+        """Worker: evaluate the chunks the master assigns, in order, through `work` (several
+        at once if it takes them), answering for each (its rows, its error, or that it was
+        skipped), until released."""
+        held: deque[tuple[int, int]] = deque()  # assigned, not started
+        started: dict[int, int] = {}  # lo -> hi of the chunks in `work`
         control = np.empty(3, dtype=np.int64)
         out = np.empty(3 + chunk * width)
+
+        def answer(lo: int, hi: int, kind: int, rows: NDArray | None = None) -> None:
+            out[:3] = lo, hi, kind
+            size = 3
+            if rows is not None:
+                size += rows.size
+                out[3:size] = rows.ravel()
+            self.comm.Send(out[:size], dest=0, tag=_RESULT)
+
         while True:
-            if not held or self.comm.Iprobe(source=0, tag=_CONTROL):
+            if (not held and not work.busy) or self.comm.Iprobe(source=0, tag=_CONTROL):
                 self.comm.Recv(control, source=0, tag=_CONTROL)
                 kind, lo, hi = (int(v) for v in control)
                 if kind == _RELEASE:
@@ -303,16 +322,31 @@ class Cluster:
                     held.append((lo, hi))
                 elif (lo, hi) in held:  # _SKIP of a chunk not started
                     held.remove((lo, hi))
-                    out[:3] = lo, hi, _SKIPPED
-                    self.comm.Send(out[:3], dest=0, tag=_RESULT)
+                    answer(lo, hi, _SKIPPED)
                 continue
-            lo, hi = held.popleft()
-            error = _apply(function, items[lo:hi], lo, label,
-                           out[3:3 + (hi - lo) * width].reshape(hi - lo, width))
-            out[:3] = lo, hi, _EVALUATED if error is None else _FAILED
-            self.comm.Send(out[:3 + (hi - lo) * width], dest=0, tag=_RESULT)
-            if error is not None:
-                self.comm.send(error, dest=0, tag=_ERROR)
+            finished: list[tuple[int, NDArray]] = []
+            try:
+                while held and (work.hungry or not work.busy):
+                    lo, hi = held.popleft()
+                    started[lo] = hi
+                    work.add(lo, items[lo:hi])
+                finished = work.step()
+                error = None
+            except Exception as exc:
+                error = exc
+            if error is not None:  # this chunk fails, the others it holds are skipped
+                failed = error.index if isinstance(error, CandidateError) else min(started)
+                first = max(lo for lo in started if lo <= failed)
+                answer(first, started.pop(first), _FAILED)
+                self.comm.send(_describe(error, label), dest=0, tag=_ERROR)
+                work.clear()
+                for lo, hi in [*started.items(), *held]:
+                    answer(lo, hi, _SKIPPED)
+                started.clear()
+                held.clear()
+                continue
+            for lo, rows in finished:
+                answer(lo, started.pop(lo), _EVALUATED, rows)
 
 
 @dataclass
@@ -324,24 +358,158 @@ class _Outcome:
     crashed: BaseException | None = None  # a failure of the master's own code, not a rank's
 
 
-def _evaluate_own(function: Callable[[NDArray], NDArray], items: NDArray, label: str,
-                  queue: WorkQueue, rows: NDArray, rank: NDArray, outcome: _Outcome) -> None:
-    """The master's evaluating thread: chunks from `queue` (or taken over from a worker, once
-    it is empty) into rows and rank, until none is left."""
+def _evaluate_own(work: RowStream, items: NDArray, label: str, queue: WorkQueue,
+                  rows: NDArray, rank: NDArray, outcome: _Outcome) -> None:
+    """The master's evaluating thread: chunks from `queue` through `work` into rows and rank
+    (a chunk taken over from a worker only once `work` holds none), until none is left."""
     try:
-        while (piece := queue.take() or queue.steal()) is not None:
-            lo, hi = piece
-            out = np.empty((hi - lo, rows.shape[1]))
-            error = _apply(function, items[lo:hi], lo, label, out)
-            if error is not None:
-                outcome.failures.setdefault(0, error)
-                queue.stop()
-            elif queue.fill(piece):
-                rows[lo:hi] = out
-                rank[lo:hi] = 0
+        started: dict[int, tuple[int, int]] = {}
+        while True:
+            try:
+                while work.hungry or not work.busy:
+                    piece = queue.take() or (None if work.busy else queue.steal())
+                    if piece is None:
+                        break
+                    started[piece[0]] = piece
+                    work.add(piece[0], items[piece[0]:piece[1]])
+                if not work.busy:
+                    return
+                finished = work.step()
+            except Exception as exc:
+                raise _Failed(exc) from exc
+            for lo, out in finished:
+                piece = started.pop(lo)
+                if queue.fill(piece):
+                    rows[lo:piece[1]] = out
+                    rank[lo:piece[1]] = 0
+    except _Failed as failed:
+        outcome.failures.setdefault(0, _describe(failed.error, label))
+        work.clear()
+        queue.stop()
     except BaseException as exc:  # raised again by the master's MPI thread
         outcome.crashed = exc
         queue.stop()
+
+
+class _Failed(Exception):
+    """An exception of the evaluation itself (not of this module), carried out of a loop."""
+
+    def __init__(self, error: Exception) -> None:
+        self.error = error
+
+
+class RowStream(Protocol):
+    """A rank's work on chunks of items, several in flight if it likes: chunks go in with
+    `add`, each `step` advances them and returns the rows of those done. A failure raises
+    (evaluate.CandidateError names the item, in the numbering of add's `first`)."""
+
+    prefetch: int  # chunks a worker holds from the work queue: those in flight, and the next
+    takeover: bool  # whether an idle rank may take over a chunk a worker holds (workqueue.py)
+
+    def add(self, first: int, items: NDArray) -> None:
+        """Take items first, first + 1, ... (k, item_width) as one chunk."""
+
+    def step(self) -> list[tuple[int, NDArray]]:
+        """Advance the chunks held; (first, rows (k, width)) of each one done."""
+
+    @property
+    def hungry(self) -> bool:
+        """Whether another chunk would start now."""
+
+    @property
+    def busy(self) -> bool:
+        """Whether a chunk added is not done."""
+
+    def clear(self) -> list[int]:
+        """Drop every chunk (after a failure); their firsts."""
+
+
+class _OneAtATime:
+    """A RowStream over a function of a chunk's items: a step applies it to the oldest chunk."""
+
+    prefetch, takeover = 2, True
+
+    def __init__(self, function: Callable[[NDArray], NDArray]) -> None:
+        self.function = function
+        self._chunks: deque[tuple[int, NDArray]] = deque()
+
+    def add(self, first: int, items: NDArray) -> None:
+        self._chunks.append((first, items))
+
+    def step(self) -> list[tuple[int, NDArray]]:
+        first, items = self._chunks.popleft()
+        try:
+            return [(first, np.asarray(self.function(items), dtype=np.float64))]
+        except CandidateError as exc:
+            raise CandidateError(first + exc.index) from exc.__cause__
+
+    @property
+    def hungry(self) -> bool:
+        return not self._chunks
+
+    @property
+    def busy(self) -> bool:
+        return bool(self._chunks)
+
+    def clear(self) -> list[int]:
+        dropped = [first for first, _ in self._chunks]
+        self._chunks.clear()
+        return dropped
+
+
+class EvaluationStream(Protocol):
+    """A RowStream whose chunks' results are Evaluations (evaluate.CandidateStream)."""
+
+    prefetch: int
+    takeover: bool
+    hungry: bool
+    busy: bool
+
+    def add(self, first: int, genomes: NDArray) -> None: ...
+
+    def step(self) -> list[tuple[int, Evaluation]]: ...
+
+    def clear(self) -> list[int]: ...
+
+
+class _EvaluationRows:
+    """The RowStream of an EvaluationStream: its Evaluations as rows (`_rows`)."""
+
+    def __init__(self, stream: EvaluationStream) -> None:
+        self.stream = stream
+        self.prefetch, self.takeover = stream.prefetch, stream.takeover
+
+    def add(self, first: int, items: NDArray) -> None:
+        self.stream.add(first, items)
+
+    def step(self) -> list[tuple[int, NDArray]]:
+        return [(first, _rows(result)) for first, result in self.stream.step()]
+
+    @property
+    def hungry(self) -> bool:
+        return self.stream.hungry
+
+    @property
+    def busy(self) -> bool:
+        return self.stream.busy
+
+    def clear(self) -> list[int]:
+        return self.stream.clear()
+
+
+def _rows(result: Evaluation) -> NDArray:
+    """(k, 5 + K) rows [cost, terms..., diverged, fell, distance, seconds] of an Evaluation."""
+    return np.column_stack([result.costs, result.terms, result.diverged, result.fell,
+                            result.distance, result.eval_time_s])
+
+
+def _describe(error: Exception, label: str) -> str:
+    """An evaluation's error as the text reported to the master: label, the candidate (for a
+    CandidateError, whose cause is described), the exception."""
+    if isinstance(error, CandidateError):
+        cause = error.__cause__
+        return f"{label}, candidate {error.index}: {type(cause).__name__}: {cause}"
+    return f"{label}: {type(error).__name__}: {error}"
 
 
 def _attempt(action: Callable[[], None] | None) -> Exception | None:
@@ -351,18 +519,4 @@ def _attempt(action: Callable[[], None] | None) -> Exception | None:
             action()
     except Exception as exc:
         return exc
-    return None
-
-
-def _apply(function: Callable[[NDArray], NDArray], items: NDArray, first: int, label: str,
-           out: NDArray) -> str | None:
-    """function(items (n, item_width)), items first.. of the whole, into out (n, width).
-    Returns the error's text, beginning with label and naming the item, or None."""
-    try:
-        out[:] = function(items)
-    except CandidateError as exc:  # reported to the master, which stops the whole job
-        cause = exc.__cause__
-        return f"{label}, candidate {first + exc.index}: {type(cause).__name__}: {cause}"
-    except Exception as exc:
-        return f"{label}: {type(exc).__name__}: {exc}"
     return None

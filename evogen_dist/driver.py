@@ -136,9 +136,10 @@ class Master:
         generation so far); meanwhile() runs on the master once every rank has work."""
         chunk = self.evaluator.chunk
         protocol.request_evaluation(self.cluster, generation, len(genomes), chunk)
-        return self.cluster.evaluate(self.evaluator.evaluate, genomes, generation,
-                                     len(genomes), self.n_genes, self.n_terms, chunk=chunk,
-                                     timeout=self.watchdog(), meanwhile=meanwhile)
+        return self.cluster.evaluate(self.evaluator.population_work(self.cluster.size),
+                                     genomes, generation, len(genomes), self.n_genes,
+                                     self.n_terms, chunk=chunk, timeout=self.watchdog(),
+                                     meanwhile=meanwhile)
 
     def watchdog(self, work: float = 1.0) -> float:
         """s, how long the master waits for the ranks' answers to a collective that is

@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import math
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -21,9 +22,10 @@ from evogen_dist import signals
 from evogen_dist.config import Config
 from evogen_dist.cost import aggregate, episode_terms, term_names
 from evogen_dist.creatures import Creature
-from evogen_dist.feedback import (Reflex, control_tick, padded_steps, push_kicks,
+from evogen_dist.feedback import (EpisodeLaw, Reflex, StreamLaw, control_tick, episode_kicks,
+                                  padded_steps, push_kicks, reference_headings,
                                   run_closed_loop)
-from evogen_dist.rollout import Episode, FallRule, Simulator
+from evogen_dist.rollout import Episode, EpisodeSpec, FallRule, Simulator
 from evogen_dist.sharing import GenomeMap, build_genome_map
 from evogen_dist.stance import FootfallTarget, footfall_target
 
@@ -31,7 +33,8 @@ TARGETS_BATCH = 16  # candidates whose targets are computed together (memory: 16
 # Floats of the states a closed-loop batch keeps (its episodes' every step, 64 MB): as many
 # candidates as fit are stepped together, the law's numpy work per control tick shared.
 CLOSED_BATCH_FLOATS = 2**23
-REFLEX_CHUNK = 4  # closed-loop candidates stepped together per thread, as a rank's work unit
+STREAM_EPISODES = 24  # closed-loop episodes a rank steps together (CandidateStream)
+REFLEX_CHUNK = 4  # closed-loop candidates stepped together per thread, with sim.threads > 1
 
 # A diverged episode is data; MuJoCo's own printed warning would be stray output on every rank.
 mujoco.set_mju_user_warning(lambda message: None)
@@ -135,6 +138,7 @@ class Evaluator:
         self.max_steps = max(e.n_steps for e in self.episodes)
         self._states = [np.empty((self.max_steps, s.nstate)) for s in self.simulators]
         self._pool = ThreadPoolExecutor(cfg.sim.threads) if cfg.sim.threads > 1 else None
+        self._stream: CandidateStream | None = None  # population_work's
 
     def _plan_episodes(self, dt: float) -> list[EpisodePlan]:
         sim, creature = self.cfg.sim, self.creature
@@ -170,11 +174,18 @@ class Evaluator:
                 or self.feet is not None)
 
     @property
+    def streams(self) -> bool:
+        """Whether a rank evaluates through a CandidateStream (the reflex law on one thread):
+        its candidates' episodes stepped together, joining as others end."""
+        return self.reflex is not None and self.cfg.sim.threads == 1
+
+    @property
     def chunk(self) -> int:
-        """Candidates a rank takes at a time from a generation's work queue: one per thread in
-        open loop; under the reflex law, which steps a rank's candidates together,
-        REFLEX_CHUNK per thread."""
-        return self.cfg.sim.threads * (1 if self.reflex is None else REFLEX_CHUNK)
+        """Candidates a rank takes at a time from a generation's work queue: one per thread,
+        and one into a stream; under the reflex law on several threads, REFLEX_CHUNK per
+        thread, stepped together."""
+        threads = self.cfg.sim.threads
+        return threads * (REFLEX_CHUNK if self.reflex is not None and threads > 1 else 1)
 
     @property
     def term_names(self) -> tuple[str, ...]:
@@ -281,32 +292,33 @@ class Evaluator:
         return Evaluation(costs, terms, diverged, fell, distance, seconds)
 
     def _evaluate_closed(self, slot: int, genomes: NDArray, first: int) -> Evaluation:
-        """Evaluate genomes on simulator `slot` under the reflex law, as many candidates'
-        episodes stepped together as CLOSED_BATCH_FLOATS allows (all of a rank's, usually)."""
-        n = len(genomes)
-        per_candidate = len(self.episodes) * self.max_steps * self.simulators[slot].nstate
-        batch = max(1, CLOSED_BATCH_FLOATS // per_candidate)
-        costs, terms = np.empty(n), np.empty((n, len(self.term_names)))
-        diverged, fell = np.zeros(n, bool), np.zeros(n, bool)
-        distance, seconds = np.empty(n), np.empty(n)
-        for lo in range(0, n, batch):
-            start = time.perf_counter()
-            group = genomes[lo:lo + batch]
-            try:
-                episodes = self.closed_loop(self.simulators[slot], group, self.episodes,
-                                            kicks=self.training_kicks)
-            except Exception as exc:
-                raise CandidateError(first + lo) from exc
-            for i, per_plan in enumerate(episodes, start=lo):
-                per_episode = np.array([self._terms(episode, plan)
-                                        for episode, plan in zip(per_plan, self.episodes)])
-                terms[i] = aggregate(per_episode, self.cfg.sim.aggregate)
-                costs[i] = terms[i].sum()
-                diverged[i] = any(e.diverged for e in per_plan)
-                fell[i] = any(e.fell for e in per_plan)
-                distance[i] = per_plan[0].distance
-            seconds[lo:lo + len(group)] = (time.perf_counter() - start) / len(group)
-        return Evaluation(costs, terms, diverged, fell, distance, seconds)
+        """Evaluate genomes on simulator `slot` under the reflex law: their episodes through
+        one CandidateStream, as many stepped together as CLOSED_BATCH_FLOATS allows."""
+        stream = self.stream(slot, capacity=len(genomes) * len(self.episodes))
+        stream.add(first, genomes)
+        while stream.busy:
+            if done := stream.step():
+                return done[0][1]
+        raise AssertionError("the stream ended without its chunk")  # unreachable
+
+    def population_work(self, ranks: int) -> Callable[[NDArray], Evaluation] | CandidateStream:
+        """What a rank of `ranks` evaluates a generation's chunks with (cluster.Cluster.evaluate):
+        its CandidateStream (one, kept) if it `streams`, else `evaluate`; alone, `evaluate`
+        too, which steps the whole population together (as far as CLOSED_BATCH_FLOATS allows):
+        with no other rank to balance against, the widest batch is the cheapest."""
+        if not self.streams or ranks == 1:
+            return self.evaluate
+        if self._stream is None:
+            self._stream = self.stream()
+        return self._stream
+
+    def stream(self, slot: int = 0, capacity: int | None = None) -> CandidateStream:
+        """A CandidateStream on simulator `slot` (reflex law only), stepping at most
+        `capacity` episodes together (STREAM_EPISODES by default), and fewer where their states
+        would exceed CLOSED_BATCH_FLOATS."""
+        per_episode = self.max_steps * self.simulators[slot].nstate
+        fits = max(1, CLOSED_BATCH_FLOATS // per_episode)
+        return CandidateStream(self, slot, min(fits, capacity or STREAM_EPISODES))
 
     def _terms(self, episode: Episode, plan: EpisodePlan) -> NDArray:
         """(K,) cost terms of the episode of `plan`."""
@@ -318,3 +330,115 @@ class Evaluator:
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown()
+
+
+@dataclass
+class _Chunk:
+    """The episodes of a chunk's n candidates x E plans, as their summaries come in."""
+
+    genomes: int  # n
+    terms: NDArray  # (n, E, K)
+    diverged: NDArray  # (n,) bool
+    fell: NDArray  # (n,) bool
+    distance: NDArray  # (n,) m, of the nominal plan's episode
+    seconds: NDArray  # (n,) s
+    left: int  # episodes not ended
+
+
+class CandidateStream:
+    """Chunks of a rank's candidates under the reflex law, their episodes in one
+    rollout.EpisodeStream: a chunk's episodes start as slots free up, also while earlier
+    chunks still step (continuous batching), so a rank keeps its batch full and never drains
+    one chunk alone. Each candidate's costs are the same bits as Evaluator.evaluate's.
+
+    cluster.RowStream's interface: add, step, hungry, busy, clear."""
+
+    def __init__(self, evaluator: Evaluator, slot: int, capacity: int) -> None:
+        self.evaluator = evaluator
+        reflex, dt = evaluator.reflex, evaluator.model.opt.timestep
+        self._n_ticks = padded_steps(evaluator.max_steps, reflex.tick) // reflex.tick
+        self._references = [reference_headings(((0.0, plan.heading),), self._n_ticks,
+                                               reflex.tick * dt, reflex.turn_rate)
+                            for plan in evaluator.episodes]
+        self._kicks = [episode_kicks(evaluator.training_kicks, e)
+                       for e in range(len(evaluator.episodes))]
+        self.capacity = capacity
+        # chunks (of one candidate) a worker holds: those stepping, and the next; each starts
+        # once a slot frees, so none is left for another rank to take over
+        self.prefetch = capacity // len(evaluator.episodes) + 1
+        self.takeover = False
+        self._episodes = evaluator.simulators[slot].stream(
+            StreamLaw(reflex, capacity, self._n_ticks), reflex.tick, capacity,
+            evaluator.max_steps)
+        self._chunks: dict[int, _Chunk] = {}
+
+    def add(self, first: int, genomes: NDArray) -> None:
+        """Queue candidates first, first + 1, ... (genomes (n, D)) as one chunk."""
+        ev, clock = self.evaluator, time.perf_counter()
+        genomes = np.asarray(genomes, dtype=np.float64).reshape(-1, ev.genome_map.size)
+        try:
+            params = ev.signal_params(genomes)
+            periods = signals.gait_period(params) if ev._needs_periods else None
+            signal = ev._signal_of(params, ev.max_steps)
+            gains = ev.genome_map.to_gains(genomes)
+        except Exception as exc:
+            raise CandidateError(first) from exc
+        n, plans = len(genomes), ev.episodes
+        for i in range(n):
+            for e, plan in enumerate(plans):
+                self._episodes.add(EpisodeSpec(
+                    key=(first, i, e), start=plan.initial_state, n_steps=plan.n_steps,
+                    law=EpisodeLaw(signal[i], gains[i], plan.initial_state,
+                                   self._references[e]),
+                    period=None if periods is None else float(periods[i]),
+                    heading_cmd=plan.heading, kicks=self._kicks[e]))
+        seconds = np.full(n, (time.perf_counter() - clock) / n)
+        self._chunks[first] = _Chunk(n, np.empty((n, len(plans), len(ev.term_names))),
+                                     np.zeros(n, bool), np.zeros(n, bool), np.empty(n),
+                                     seconds, n * len(plans))
+
+    @property
+    def hungry(self) -> bool:
+        """Whether a candidate's episodes would all start at the next step: time to add a
+        chunk (of one; a stream that took more than it can step would hold work another rank
+        could do)."""
+        taken = self._episodes.queued + self._episodes.stepping
+        return taken + len(self.evaluator.episodes) <= self.capacity
+
+    @property
+    def busy(self) -> bool:
+        """Whether a chunk added has not been returned by step."""
+        return bool(self._chunks)
+
+    def step(self) -> list[tuple[int, Evaluation]]:
+        """One control tick of every episode stepping; (first, Evaluation) of each chunk whose
+        episodes have all ended, in the order they ended."""
+        ev = self.evaluator
+        try:
+            ended = self._episodes.step()
+        except Exception as exc:
+            raise CandidateError(min(self._chunks)) from exc
+        done = []
+        for (first, i, e), episode, seconds in ended:
+            chunk = self._chunks[first]
+            chunk.terms[i, e] = ev._terms(episode, ev.episodes[e])
+            chunk.diverged[i] |= episode.diverged
+            chunk.fell[i] |= episode.fell
+            if e == 0:
+                chunk.distance[i] = episode.distance
+            chunk.seconds[i] += seconds
+            chunk.left -= 1
+            if not chunk.left:
+                del self._chunks[first]
+                terms = np.array([aggregate(t, ev.cfg.sim.aggregate) for t in chunk.terms])
+                costs = np.array([row.sum() for row in terms])  # as Evaluator.evaluate sums
+                done.append((first, Evaluation(costs, terms, chunk.diverged,
+                                               chunk.fell, chunk.distance, chunk.seconds)))
+        return done
+
+    def clear(self) -> list[int]:
+        """Drop every chunk (after a failure); returns their first candidates."""
+        dropped = sorted(self._chunks)
+        self._chunks.clear()
+        self._episodes.clear()
+        return dropped

@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from evogen_dist.config import GAIN_KINDS, FeedbackConfig
-from evogen_dist.rollout import Episode, Simulator
+from evogen_dist.rollout import Episode, EpisodeSpec, Simulator
 
 TILT, TILT_RATE, HEADING, STRIDE = (GAIN_KINDS.index(k) for k in GAIN_KINDS)
 
@@ -248,34 +248,53 @@ def gains_by_kind(gains: NDArray) -> NDArray:
     return np.ascontiguousarray(np.transpose(gains)[[TILT, TILT_RATE, HEADING, STRIDE]])
 
 
-class _BatchLaw:
-    """The reflex law for Simulator.run_batch: the episodes' constants, row-aligned with the
-    episodes still stepping (compacted by `keep` when some stop)."""
+@dataclass(frozen=True)
+class EpisodeLaw:
+    """What the reflex law keeps of one episode (EpisodeSpec.law for a StreamLaw)."""
 
-    def __init__(self, reflex: Reflex, signal: NDArray, gains: NDArray, cand: NDArray,
-                 row_start: NDArray, yaw_start: NDArray, references: NDArray) -> None:
-        """signal (n, T, J) and gains (4, J, n) (`gains_by_kind`) of n candidates; cand
-        (B,) each episode's candidate; row_start (3, B), yaw_start (B,) (Reflex.reference);
-        references (n_ticks, B) rad, each tick's reference heading."""
-        n, steps, joints = signal.shape
-        self.reflex = reflex  # signal, tick-major: (n_ticks, K, J, n), one tick contiguous
-        self.signal = np.ascontiguousarray(np.transpose(
-            signal.reshape(n, steps // reflex.tick, reflex.tick, joints), (1, 2, 3, 0)))
-        self.cand, self.gains = cand, gains[:, :, cand]
-        self.row_start, self.yaw_start, self.references = row_start, yaw_start, references
+    signal: NDArray  # (T, J) rad, its candidate's open-loop signal values, T >= its ticks x K
+    gains: NDArray  # (J, G) its candidate's gains, GAIN_KINDS order
+    start: NDArray  # (nstate,) its start state
+    references: NDArray  # (n_ticks,) rad, the reference heading of each tick
 
-    def targets(self, step: int, current: NDArray) -> NDArray:
-        """(b, K, nu) servo targets of the tick starting at `step` from the states current
-        (b, nstate) of the episodes still stepping."""
-        r, k = self.reflex, step // self.reflex.tick
-        inputs = r._inputs(current, self.row_start, self.yaw_start, self.references[k])
-        return r._targets(self.signal[k].take(self.cand, axis=-1), self.gains, inputs)
 
-    def keep(self, rows: NDArray) -> None:
-        """Drop the episodes that stopped: rows (b,) bool, True for those stepping on."""
-        self.cand, self.gains = self.cand[rows], self.gains[:, :, rows]
-        self.row_start, self.yaw_start = self.row_start[:, rows], self.yaw_start[rows]
-        self.references = self.references[:, rows]
+class StreamLaw:
+    """The reflex law for an EpisodeStream (rollout.StreamLaw): each slot's constants, kept
+    for episodes of at most n_ticks control ticks."""
+
+    def __init__(self, reflex: Reflex, capacity: int, n_ticks: int) -> None:
+        joints = len(reflex.side)
+        self.reflex, self.n_ticks = reflex, n_ticks
+        # signal and reference headings slot-major, then tick: row slot n_ticks + tick
+        self._signal = np.empty((capacity * n_ticks, reflex.tick, joints))
+        self._references = np.empty(capacity * n_ticks)
+        self._gains = np.empty((4, joints, capacity))  # kind-major (gains_by_kind)
+        self._row_start, self._yaw_start = np.empty((3, capacity)), np.empty(capacity)
+        self._at = np.empty(0, dtype=int)
+
+    def load(self, slot: int, law: EpisodeLaw) -> None:
+        rows = slice(slot * self.n_ticks, (slot + 1) * self.n_ticks)
+        steps = self.n_ticks * self.reflex.tick
+        self._signal[rows] = law.signal[:steps].reshape(self._signal[rows].shape)
+        self._references[rows] = law.references[:self.n_ticks]
+        self._gains[:, :, slot] = gains_by_kind(law.gains[None])[:, :, 0]
+        row_start, yaw_start = self.reflex.reference(law.start[None])
+        self._row_start[:, slot], self._yaw_start[slot] = row_start[:, 0], yaw_start[0]
+
+    def select(self, slots: NDArray, ticks: NDArray) -> None:
+        self._at = slots * self.n_ticks + ticks  # (b,) rows of _signal and _references
+        self._selected = (self._gains[:, :, slots], self._row_start[:, slots],
+                          self._yaw_start[slots])
+
+    def targets(self, current: NDArray) -> NDArray:
+        """(b, K, J) servo targets of the selected episodes' next tick, from their states
+        current (b, nstate)."""
+        gains, row_start, yaw_start = self._selected
+        at, r = self._at, self.reflex
+        inputs = r._inputs(current, row_start, yaw_start, self._references[at])
+        signal = self._signal.take(at, axis=0).transpose(1, 2, 0)
+        at += 1
+        return r._targets(signal, gains, inputs)
 
 
 def run_closed_loop(sim: Simulator, reflex: Reflex, signal: NDArray, gains: NDArray,
@@ -284,36 +303,52 @@ def run_closed_loop(sim: Simulator, reflex: Reflex, signal: NDArray, gains: NDAr
                     kicks: dict[int, NDArray] | None = None, periods: NDArray | None = None,
                     states: NDArray | None = None,
                     progress: Callable[[int], object] | None = None) -> list[list[Episode]]:
-    """n candidates x E starts, stepped together under the reflex law.
+    """n candidates x E starts, stepped together under the reflex law (one EpisodeStream).
 
     signal: (n, T, J) open-loop signal values f_j(k dt) (rad), T >= max n_steps rounded up to
     whole ticks; gains: (n, J, G). starts: (E, nstate), n_steps: (E,), headings: (E,) rad,
     the constant command of each start's episode (and the frame it is judged in), unless
     schedules gives each start's commanded heading over time ((t_i s, psi_i rad), ...); the
     law follows either through `reference_headings`.
-    kicks: {step: (E, nv) qvel change of each start's episode}; periods (n,), states,
-    progress: as Simulator.run_batch. Returns [candidate][start].
+    kicks: {step: (E, nv) qvel change of each start's episode}, steps multiples of the tick
+    (pushes); periods: (n,) s, the gaits' periods (Simulator.run's); states: (n E, >= max
+    n_steps, nstate) buffer for the states after every step, rows candidate-major;
+    progress(k) is called after each tick with the steps it advanced the longest episode.
+    Returns [candidate][start].
     """
     n, n_starts = len(signal), len(starts)
-    cand = np.repeat(np.arange(n), n_starts)
-    start_of = np.tile(np.arange(n_starts), n)
-    all_starts = starts[start_of]
-    row_start, yaw_start = reflex.reference(all_starts)
     tick, dt = reflex.tick, sim.model.opt.timestep
-    n_ticks = padded_steps(int(np.max(n_steps)), tick) // tick
+    longest = int(np.max(n_steps))
+    n_ticks = padded_steps(longest, tick) // tick
     commands = schedules or [((0.0, float(h)),) for h in headings]
-    references = np.array([reference_headings(c, n_ticks, tick * dt, reflex.turn_rate)
-                           for c in commands])  # (E, n_ticks)
+    references = [reference_headings(c, n_ticks, tick * dt, reflex.turn_rate) for c in commands]
+    stream = sim.stream(StreamLaw(reflex, n * n_starts, n_ticks), tick, n * n_starts, longest)
+    for i in range(n):
+        for e in range(n_starts):  # all start at the first step: episode (i, e) in slot i E + e
+            stream.add(EpisodeSpec(
+                key=(i, e), start=starts[e], n_steps=int(n_steps[e]),
+                law=EpisodeLaw(signal[i], gains[i], starts[e], references[e]),
+                period=None if periods is None else float(periods[i]),
+                heading_cmd=float(headings[e]), kicks=episode_kicks(kicks, e)))
+    episodes: dict[tuple[int, int], Episode] = {}
+    advanced = 0
+    while stream.stepping or stream.queued:
+        episodes.update((key, episode) for key, episode, _ in stream.step())
+        if progress is not None:
+            progress(min(tick, longest - advanced))
+        advanced += tick
+    if states is not None:
+        width = min(states.shape[1], stream.states.shape[1])
+        states[:, :width] = stream.states[:, :width]
+    return [[episodes[i, e] for e in range(n_starts)] for i in range(n)]
 
-    law = _BatchLaw(reflex, signal, gains_by_kind(gains), cand, row_start, yaw_start,
-                    references[start_of].T.copy())
-    episodes = sim.run_batch(all_starts, n_steps[start_of], tick, law, states=states,
-                             periods=None if periods is None else periods[cand],
-                             heading_cmd=headings[start_of], progress=progress,
-                             kicks=None if kicks is None else
-                             {step: np.broadcast_to(k, (n_starts, k.shape[-1]))[start_of]
-                              for step, k in kicks.items()})
-    return [episodes[i * n_starts:(i + 1) * n_starts] for i in range(n)]
+
+def episode_kicks(kicks: dict[int, NDArray] | None, e: int) -> dict[int, NDArray] | None:
+    """{step: (nv,)} the pushes of episode e of kicks {step: (E, nv), or (nv,) for every
+    episode}, None if it has none."""
+    own = {step: row for step, kick in (kicks or {}).items()
+           if (row := kick if kick.ndim == 1 else kick[e]).any()}
+    return own or None
 
 
 PUSH_SECONDS = 0.1  # s over which a push's velocity change is given

@@ -18,8 +18,6 @@ only module that imports mpi4py). Each message is a broadcast from rank 0:
 
 from __future__ import annotations
 
-from typing import Callable
-
 from numpy.typing import NDArray
 
 from evogen_dist import config as config_module
@@ -83,7 +81,7 @@ def serve(cluster: Cluster) -> int:
             cluster.check_all(error)
         elif kind == _EVALUATE:
             _, generation, n_candidates, chunk = message
-            evaluate: Callable = evaluator.evaluate if evaluator else _not_ready
+            evaluate = evaluator.population_work(cluster.size) if evaluator else _not_ready
             n_genes = evaluator.genome_map.size if evaluator else 0
             cluster.evaluate(evaluate, None, generation, n_candidates, n_genes,
                              len(evaluator.term_names) if evaluator else 0, chunk=chunk)

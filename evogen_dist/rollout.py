@@ -18,6 +18,8 @@ its step's, or that is not finite, marks the episode as diverged, unless it fell
 from __future__ import annotations
 
 import math
+import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
@@ -104,17 +106,34 @@ def period_trend(values: NDArray, dt: float, period: float | None) -> float:
     return float((late - early) / (shift * dt))
 
 
-class BatchLaw(Protocol):
-    """A control law over a batch of episodes, for Simulator.run_batch."""
+class StreamLaw(Protocol):
+    """A control law over the episodes of an EpisodeStream, whose constants are kept per slot."""
 
-    def targets(self, step: int, current: NDArray) -> NDArray:
-        """(b, tick, nu) contiguous, the actuator targets of the tick's steps from `step` on,
-        of the b episodes still stepping, from their states at the tick's start current
-        (b, nstate) (rows in the batch's order)."""
+    def load(self, slot: int, constants: object) -> None:
+        """An episode starts in `slot`: its constants (EpisodeSpec.law)."""
 
-    def keep(self, rows: NDArray) -> None:
-        """Some episodes stopped: rows (b,) bool, True for those that step on (the next
-        targets call's rows)."""
+    def select(self, slots: NDArray, ticks: NDArray) -> None:
+        """The episodes stepping are those in slots (b,) int, in that order (the rows of the
+        next targets calls), until the next select; ticks (b,) int: the index of the control
+        tick each is at."""
+
+    def targets(self, current: NDArray) -> NDArray:
+        """(b, K, nu) contiguous, the actuator targets of the selected episodes' next control
+        tick (K steps; each call moves them one tick on), from their states at the tick's
+        start current (b, nstate)."""
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One closed-loop episode for an EpisodeStream."""
+
+    key: object  # the caller's name for it, returned with its Episode
+    start: NDArray  # (nstate,) start state
+    n_steps: int  # planned steps
+    law: object  # what StreamLaw.load takes for it
+    period: float | None = None  # s, the gait's period (Simulator.run's)
+    heading_cmd: float = 0.0  # rad, the heading it is judged in (Simulator._summarise's)
+    kicks: dict[int, NDArray] | None = None  # {step (a multiple of the tick): (nv,) qvel change}
 
 
 def _limits(ranges: NDArray, limited: NDArray) -> tuple[NDArray, NDArray]:
@@ -234,100 +253,10 @@ class Simulator:
         return self._summarise(initial_state, ctrl[:done], states[:done], diverged, period,
                                contact=None if contact is None else contact[:done])
 
-    def run_batch(self, starts: NDArray, n_steps: NDArray, tick: int, law: BatchLaw, *,
-                  states: NDArray | None = None, periods: NDArray | None = None,
-                  heading_cmd: NDArray | None = None,
-                  kicks: dict[int, NDArray] | None = None,
-                  progress: Callable[[int], object] | None = None) -> list[Episode]:
-        """Closed-loop episodes, stepped together with one rollout call per control tick.
-
-        starts: (B, nstate) start states; n_steps: (B,) planned steps of each.
-        law: the targets of each tick's steps from the states at its start (BatchLaw). Every
-        tick starts MuJoCo's solver cold (zero warm start), so that an episode's steps
-        depend on its own inputs alone, whatever else is in the batch.
-        states: (B, >= max n_steps, nstate) buffer for the states after every step.
-        periods: (B,) s, the gaits' periods for the turn rate. heading_cmd: (B,) rad, the
-        heading each episode is judged in (see _summarise; default 0).
-        kicks: {step: (B, nv) qvel change of each episode} added at that step's tick start
-        (step a multiple of tick): pushes.
-        An episode stops at its planned length, when diverged, or (early stop) fallen at a
-        tick's end, or turned past yaw_limit at the first tick's end after each check_steps;
-        the tick grid is the same for every episode (a last partial tick is stepped in full
-        and cut).
-        """
-        n_batch, longest = len(starts), int(np.max(n_steps))
-        nu, nv = self.model.nu, self.model.nv
-        if states is None:
-            states = np.empty((n_batch, longest, self.nstate))
-        applied = np.empty((n_batch, longest, nu)) if self.work else None  # for the work
-        feet = self.feet
-        contact = (None if feet is None else
-                   np.empty((n_batch, longest, len(feet.sensors)), dtype=bool))
-        steps_of = np.zeros(n_batch, dtype=int)
-        diverged = np.zeros(n_batch, dtype=bool)
-        # The episodes still stepping, and what the tick needs of them, row-aligned: their
-        # states, start times and planned steps; compacted when some stop.
-        active = np.arange(n_batch)
-        now = np.array(starts, dtype=np.float64)
-        t0, planned = now[:, 0].copy(), np.asarray(n_steps)
-        start_yaw = self._start_yaws(now)
-        next_end = int(planned.min())  # the first planned end among them
-        out = np.empty((n_batch, tick, self.nstate))
-        sensors = np.empty((n_batch, tick, self.model.nsensordata))
-        zeros = np.zeros((n_batch, nv))
-        models = self._models * n_batch
-        qvel = 1 + self.model.nq  # state column of qvel[0]
-        done = 0
-        while active.size:
-            b = active.size
-            if kicks and done in kicks:
-                now[:, qvel:qvel + nv] += kicks[done][active]
-            ctrl = law.targets(done, now)
-            self._engine.rollout(
-                models[:b], self._datas, now, ctrl, skip_checks=True, nstep=tick,
-                initial_warmstart=zeros[:b], state=out[:b], sensordata=sensors[:b])
-            take = min(tick, longest - done)
-            rows = slice(None) if b == n_batch else active
-            states[rows, done:done + take] = out[:b, :take]
-            if applied is not None:
-                applied[rows, done:done + take] = ctrl[:, :take]
-            if contact is not None:
-                contact[rows, done:done + take] = feet.contacts(sensors[:b, :take])
-            done += tick
-            if progress is not None:
-                progress(take)
-            last = out[:b, tick - 1]
-            due = t0 + done * self._dt
-            turned = (self._turned(last, start_yaw)
-                      if start_yaw is not None and done % self.check_steps < tick else None)
-            if done < next_end and not self._may_stop(last, due) \
-                    and (turned is None or not turned.any()):
-                now = last.copy()
-                continue
-            bad = self._diverged(last, due)
-            stop = bad | self._fallen(last) if self.early_stop else bad
-            stop = stop | (planned <= done)
-            if turned is not None:
-                stop |= turned
-            if not stop.any():
-                now = last.copy()
-                continue
-            ended = active[stop]
-            diverged[ended] = bad[stop]
-            steps_of[ended] = np.minimum(done, n_steps[ended])
-            going = ~stop
-            active, now, t0, planned = active[going], last[going], t0[going], planned[going]
-            if start_yaw is not None:
-                start_yaw = start_yaw[going]
-            if active.size:
-                next_end = int(planned.min())
-                law.keep(going)
-        return [self._summarise(starts[e], None if applied is None else applied[e, :steps_of[e]],
-                                states[e, :steps_of[e]], bool(diverged[e]),
-                                None if periods is None else periods[e],
-                                0.0 if heading_cmd is None else float(heading_cmd[e]),
-                                contact=None if contact is None else contact[e, :steps_of[e]])
-                for e in range(n_batch)]
+    def stream(self, law: StreamLaw, tick: int, capacity: int, longest: int) -> EpisodeStream:
+        """An EpisodeStream on this Simulator (see there): at most `capacity` episodes of at
+        most `longest` steps stepped together, `tick` steps per control tick."""
+        return EpisodeStream(self, law, tick, capacity, longest)
 
     def _start_yaws(self, starts: NDArray) -> NDArray | None:
         """(B,) rad, the yaws of start states (B, nstate), if episodes stop at yaw_limit."""
@@ -484,3 +413,191 @@ class Simulator:
         np.minimum(force, self._force_hi, out=force)
         force *= velocity
         return float(np.abs(force, out=force).sum() * self._dt)
+
+
+class EpisodeStream:
+    """Closed-loop episodes stepped together, one rollout call per control tick, that start as
+    slots free up (continuous batching): `add` queues an episode, `step` starts queued ones in
+    the free slots, steps every episode in a slot by one tick and returns those that ended.
+
+    Every tick starts MuJoCo's solver cold (zero warm start) and the law is elementwise, so an
+    episode's steps depend on its own inputs alone, whatever else is in the batch and
+    whenever it started: its Episode is the same bits in any stream.
+    An episode stops at its planned length, when diverged, or (early stop) fallen at a tick's
+    end, or turned past the Simulator's yaw_limit at the first tick's end after each of its
+    check_steps; a last partial tick is stepped in full and cut. Each slot keeps the states
+    of its episode's every step (`states`, (capacity, longest rounded up to ticks, nstate)).
+    """
+
+    def __init__(self, sim: Simulator, law: StreamLaw, tick: int, capacity: int,
+                 longest: int) -> None:
+        self.sim, self.law, self.tick, self.capacity = sim, law, tick, capacity
+        model = sim.model
+        width = -(-longest // tick) * tick
+        self.states = np.empty((capacity, width, sim.nstate))
+        self._applied = np.empty((capacity, width, model.nu)) if sim.work else None  # work
+        self._contact = (None if sim.feet is None else
+                         np.empty((capacity, width, len(sim.feet.sensors)), dtype=bool))
+        self._specs: list[EpisodeSpec | None] = [None] * capacity
+        self._free = list(range(capacity - 1, -1, -1))  # pop() takes the lowest slot
+        self._queued: deque[EpisodeSpec] = deque()
+        # s of wall time: the sum over ticks of the tick's time over the episodes it stepped,
+        # and its value when each slot's episode started. A tick's time runs from the end of
+        # the last step (the caller's work between two steps included) while any episode
+        # steps, else from the start of the step.
+        self._shared_s, self._joined_s = 0.0, np.zeros(capacity)
+        self._mark: float | None = None
+        # The episodes stepping, row-aligned: slot, state, steps done, start time, planned
+        # steps, start yaw (if yaw_limit), next kick's step (-1: none); compacted as they end.
+        self._slot = np.empty(0, dtype=int)
+        self._now = np.empty((0, sim.nstate))
+        self._done = np.empty(0, dtype=int)
+        self._t0, self._planned = np.empty(0), np.empty(0, dtype=int)
+        self._start_yaw = None if sim.yaw_limit is None else np.empty(0)
+        self._next_kick = np.empty(0, dtype=int)
+        self._until_end = 0  # steps until the first planned end among them
+        self._until_kick = 0  # steps until the next kick among them (< 0: none)
+        self._out = np.empty((capacity, tick, sim.nstate))
+        self._sensors = np.empty((capacity, tick, model.nsensordata))
+        self._zeros = np.zeros((capacity, model.nv))
+        self._models = sim._models * capacity
+        self._offsets = np.arange(tick)
+        self._qvel = slice(1 + model.nq, 1 + model.nq + model.nv)
+
+    def add(self, spec: EpisodeSpec) -> None:
+        """Queue an episode; it starts at the first `step` with a free slot."""
+        self._queued.append(spec)
+
+    @property
+    def queued(self) -> int:
+        """Episodes added and not started."""
+        return len(self._queued)
+
+    @property
+    def stepping(self) -> int:
+        """Episodes started and not ended."""
+        return len(self._slot)
+
+    def clear(self) -> None:
+        """Drop every episode, queued or stepping."""
+        self._queued.clear()
+        self._specs = [None] * self.capacity
+        self._free = list(range(self.capacity - 1, -1, -1))
+        self._compact(np.zeros(len(self._slot), dtype=bool), self._now)
+        self._mark = None
+
+    def step(self) -> list[tuple[object, Episode, float]]:
+        """Start queued episodes in the free slots, step every started one by one control
+        tick; returns (key, Episode, s of wall time spent on it) of those that ended, in slot
+        order ([] if nothing was stepping)."""
+        clock = time.perf_counter() if self._mark is None else self._mark
+        if self._queued and self._free:
+            self._start()
+        b = len(self._slot)
+        if not b:
+            return []
+        sim, tick, now = self.sim, self.tick, self._now
+        if self._until_kick == 0:
+            for row in np.flatnonzero(self._next_kick == self._done):
+                kicks = self._specs[self._slot[row]].kicks
+                now[row, self._qvel] += kicks[int(self._done[row])]
+                later = [k for k in kicks if k > self._done[row]]
+                self._next_kick[row] = min(later) if later else -1
+            self._until_kick = self._steps_to_kick()
+        ctrl = self.law.targets(now)
+        out = self._out[:b]
+        sim._engine.rollout(self._models[:b], sim._datas, now, ctrl, skip_checks=True,
+                            nstep=tick, initial_warmstart=self._zeros[:b], state=out,
+                            sensordata=self._sensors[:b])
+        steps = self._done[:, None] + self._offsets  # (b, K) the tick's step indices
+        slots = self._slot[:, None]
+        self.states[slots, steps] = out
+        if self._applied is not None:
+            self._applied[slots, steps] = ctrl
+        if self._contact is not None:
+            self._contact[slots, steps] = sim.feet.contacts(self._sensors[:b])
+        self._done += tick
+        self._until_end -= tick
+        self._until_kick -= tick
+        last = out[:, tick - 1]
+        due = self._t0 + self._done * sim._dt
+        turned = None
+        if self._start_yaw is not None:
+            checked = self._done % sim.check_steps < tick
+            if checked.any():
+                turned = checked & sim._turned(last, self._start_yaw)
+        if self._until_end > 0 and not sim._may_stop(last, due) \
+                and (turned is None or not turned.any()):
+            self._now = last.copy()
+            self._mark = time.perf_counter()
+            self._shared_s += (self._mark - clock) / b
+            return []
+        bad = sim._diverged(last, due)
+        stop = bad | sim._fallen(last) if sim.early_stop else bad
+        stop |= self._planned <= self._done
+        if turned is not None:
+            stop |= turned
+        self._mark = time.perf_counter()
+        self._shared_s += (self._mark - clock) / b
+        if not stop.any():
+            self._now = last.copy()
+            return []
+        ended = [self._end(row, bool(bad[row])) for row in np.flatnonzero(stop)]
+        self._compact(~stop, last)
+        self._mark = time.perf_counter() if len(self._slot) else None
+        return ended
+
+    def _start(self) -> None:
+        """Move queued episodes into the free slots: the rows' arrays grow, the law selects."""
+        sim, new = self.sim, []
+        while self._queued and self._free:
+            slot, spec = self._free.pop(), self._queued.popleft()
+            self._specs[slot] = spec
+            self._joined_s[slot] = self._shared_s
+            self.law.load(slot, spec.law)
+            new.append((slot, spec))
+        starts = np.array([spec.start for _, spec in new], dtype=np.float64)
+        self._slot = np.concatenate([self._slot, [slot for slot, _ in new]]).astype(int)
+        self._now = np.concatenate([self._now, starts])
+        self._done = np.concatenate([self._done, np.zeros(len(new), dtype=int)])
+        self._t0 = np.concatenate([self._t0, starts[:, 0]])
+        planned = np.array([spec.n_steps for _, spec in new], dtype=int)
+        self._planned = np.concatenate([self._planned, planned])
+        if self._start_yaw is not None:
+            self._start_yaw = np.concatenate([self._start_yaw, sim._start_yaws(starts)])
+        first_kicks = [min(spec.kicks) if spec.kicks else -1 for _, spec in new]
+        self._next_kick = np.concatenate([self._next_kick, first_kicks]).astype(int)
+        self._until_end = int((self._planned - self._done).min())
+        self._until_kick = self._steps_to_kick()
+        self.law.select(self._slot, self._done // self.tick)
+
+    def _steps_to_kick(self) -> int:
+        """Steps until the next kick of an episode stepping (-1: none is due)."""
+        due = self._next_kick[self._next_kick >= 0]
+        return int((due - self._done[self._next_kick >= 0]).min()) if due.size else -1
+
+    def _end(self, row: int, diverged: bool) -> tuple[object, Episode, float]:
+        """The Episode of the episode in `row`, which stops now; frees its slot."""
+        slot = int(self._slot[row])
+        spec, self._specs[slot] = self._specs[slot], None
+        clock = time.perf_counter()
+        steps = min(int(self._done[row]), spec.n_steps)
+        episode = self.sim._summarise(
+            spec.start, None if self._applied is None else self._applied[slot, :steps],
+            self.states[slot, :steps], diverged, spec.period, spec.heading_cmd,
+            contact=None if self._contact is None else self._contact[slot, :steps])
+        self._free.append(slot)
+        seconds = self._shared_s - self._joined_s[slot] + time.perf_counter() - clock
+        return spec.key, episode, float(seconds)
+
+    def _compact(self, going: NDArray, last: NDArray) -> None:
+        """Keep the rows of the episodes stepping on (going (b,) bool); `last`: their states."""
+        self._slot, self._now = self._slot[going], last[going]
+        self._done, self._t0 = self._done[going], self._t0[going]
+        self._planned, self._next_kick = self._planned[going], self._next_kick[going]
+        if self._start_yaw is not None:
+            self._start_yaw = self._start_yaw[going]
+        if len(self._slot):
+            self._until_end = int((self._planned - self._done).min())
+            self._until_kick = self._steps_to_kick()
+            self.law.select(self._slot, self._done // self.tick)

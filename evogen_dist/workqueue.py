@@ -4,14 +4,18 @@ With early stop a candidate costs anything from one check interval to its full e
 equal counts per rank are not equal work. Instead the P candidates are cut into chunks of
 consecutive indices [lo, hi), handed out in order as ranks ask:
 
-- every worker holds at most `prefetch` chunks (the one it evaluates and the next), so it
-  never waits for the master between two chunks; once no more chunks are left than ranks,
-  a worker gets its next chunk only when it holds none, so that the last chunks go to
-  whoever finishes first;
+- every worker holds at most `prefetch` chunks (those it evaluates, one at a time or several
+  at once, and the next; never more than an equal share of the population's chunks among
+  the ranks), so it never waits for the master between two chunks; once no more
+  chunks are left than ranks, a worker gets its next chunk only when it holds fewer than
+  prefetch - 1 (for one at a time: none), so that the last chunks go to whoever finishes
+  first;
 - the master (rank 0) takes chunks from the same queue between its own evaluations;
 - once the queue is empty, a rank that runs out (the master, or a worker that holds nothing)
   takes over ("steals") a chunk that another worker holds but has not started, so that no
-  rank starts a chunk after another ran out of work. The worker is told to skip it; if it
+  rank starts a chunk after another ran out of work (with `takeover`: not for workers that
+  step several chunks at once, which start a chunk they hold as soon as a slot frees, so
+  that a chunk taken over would mostly be evaluated twice). The worker is told to skip it; if it
   has started it already, both evaluate it, and the results are the same bitwise (an
   evaluation is a pure function of the genome), so either is kept.
 
@@ -35,13 +39,15 @@ def chunks(n: int, chunk: int) -> list[Chunk]:
 class WorkQueue:
     """One generation's chunks of `n` candidates, `chunk` at a time, for ranks 1..workers."""
 
-    def __init__(self, n: int, chunk: int, workers: int, prefetch: int = 2) -> None:
+    def __init__(self, n: int, chunk: int, workers: int, prefetch: int = 2,
+                 takeover: bool = True) -> None:
         if chunk < 1 or prefetch < 1:
             raise ValueError(f"chunk {chunk} and prefetch {prefetch} must be >= 1")
         self._todo = chunks(n, chunk)
         self._todo.reverse()  # pop() hands out the lowest indices first
         self.n_chunks = len(self._todo)
-        self.prefetch = prefetch
+        self.prefetch = min(prefetch, -(-self.n_chunks // (workers + 1)))  # a fair share
+        self.takeover = takeover
         self.held: dict[int, list[Chunk]] = {w: [] for w in range(1, workers + 1)}
         self._filled: set[Chunk] = set()
         self._stolen: set[Chunk] = set()
@@ -51,13 +57,14 @@ class WorkQueue:
 
     def take(self, worker: int = 0) -> Chunk | None:
         """The next chunk for `worker` (0: the master), or None: none left, the worker
-        holds `prefetch` already (or any, once no more are left than ranks), or the queue is
-        stopped."""
+        holds `prefetch` already (or prefetch - 1, once no more are left than ranks), or the
+        queue is stopped."""
         with self._lock:
             if self._stopped or not self._todo:
                 return None
             held = self.held.get(worker, ())
-            if held and (len(held) >= self.prefetch or len(self._todo) <= len(self.held) + 1):
+            last = len(self._todo) <= len(self.held) + 1
+            if len(held) >= (self.prefetch - 1 if last else self.prefetch) and held:
                 return None
             piece = self._todo.pop()
             if worker:
@@ -69,7 +76,7 @@ class WorkQueue:
         chunk another worker holds behind the one it evaluates (the latest handed out); that
         worker is to be told to skip it (cancels). None if there is none."""
         with self._lock:
-            if self._stopped or (thief and self.held[thief]):
+            if self._stopped or not self.takeover or (thief and self.held[thief]):
                 return None
             queued = [(piece, w) for w, pieces in self.held.items() if w != thief
                       for piece in pieces[1:]

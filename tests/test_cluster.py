@@ -29,7 +29,7 @@ def test_same_run_on_one_two_and_three_ranks(workdir):
     results = {}
     for ranks in (None, 2, 3):
         path = workdir / f"n{ranks or 1}.h5"
-        # 12 candidates: 3 of the reflex law's chunks of 4 (REFLEX_CHUNK), one for each rank
+        # 12 candidates, an equal share of 4 at most for each rank (workqueue.py)
         proc = run_cli([*TINY, "optimizer.popsize=12", "seed=0", f"run.path={path}"],
                        ranks=ranks)
         assert proc.returncode == 0, proc.stderr
@@ -162,31 +162,37 @@ FAULT = textwrap.dedent("""
     from mpi4py import MPI
     from evogen_dist import rollout
     rank = MPI.COMM_WORLD.Get_rank()
-    real = rollout.Simulator.run
-    failing_rank = int(sys.argv.pop(1))
+    failing_rank, target, nth = int(sys.argv.pop(1)), sys.argv.pop(1), int(sys.argv.pop(1))
+    owner = rollout.EpisodeStream if target == "step" else rollout.Simulator
+    real = getattr(owner, target)
     calls = []
     def failing(self, *args, **kwargs):
         calls.append(1)
-        if rank == failing_rank and len(calls) == 5:  # the 2nd generation, 2nd candidate
+        if rank == failing_rank and len(calls) == nth:
             raise FloatingPointError("injected by the test")
         return real(self, *args, **kwargs)
-    rollout.Simulator.run = failing
+    setattr(owner, target, failing)
     from evogen_dist.cli import main
     main()
 """)
 
 
-@pytest.mark.parametrize("failing_rank", [0, 1])
-def test_exception_on_a_rank_ends_the_job_with_a_message(workdir, failing_rank):
+@pytest.mark.parametrize("failing_rank, law", [(0, "open_loop"), (1, "open_loop"),
+                                               (0, "reflex"), (1, "reflex")])
+def test_exception_on_a_rank_ends_the_job_with_a_message(workdir, failing_rank, law):
+    """A failure in an open-loop episode (Simulator.run, the 5th: the 2nd generation, 2nd
+    candidate) or in a control tick of a rank's closed-loop stream (EpisodeStream.step, the
+    30th: the first generation's episodes are 25 ticks long) names the rank, generation and
+    candidate, and the run file keeps the generations before."""
     script = workdir / "fault.py"
     script.write_text(FAULT)
     path = workdir / "f.h5"
     started = time.monotonic()
+    target = ("run", "5") if law == "open_loop" else ("step", "30")
     proc = subprocess.run(
         [str(BIN / "mpirun"), "-n", "2", sys.executable, str(script), str(failing_rank),
-         *TINY, "optimizer.max_generations=5", "sim.perturbations=0",  # one run() each
-         "feedback.law=open_loop",  # the fault is injected into Simulator.run
-         f"run.path={path}"],
+         *target, *TINY, "optimizer.max_generations=5", "sim.perturbations=0",
+         f"feedback.law={law}", f"run.path={path}"],
         capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1, proc.stderr
     assert time.monotonic() - started < 60

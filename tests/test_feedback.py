@@ -135,6 +135,32 @@ def test_closed_loop_batches_of_a_rank_give_the_same_costs(mirrored, monkeypatch
     np.testing.assert_array_equal(split.fell, whole.fell)
 
 
+def test_a_stream_fed_as_a_worker_feeds_it_gives_the_same_costs():
+    """Candidates added to a CandidateStream one at a time as it has room for their episodes,
+    in another order, with one slot more than two candidates' episodes, so that episodes
+    start while others step and in slots others left: each candidate's results are the same
+    bits as Evaluator.evaluate's of the whole population, pushes included."""
+    mirrored = evaluator("sharing=mirrored", "feedback.train_push_at=0.2")
+    assert mirrored.training_kicks  # the perturbed episodes are pushed
+    genomes = population(mirrored, n=5, seed=5)
+    whole = mirrored.evaluate(genomes)
+    stream = mirrored.stream(capacity=2 * len(mirrored.episodes) + 1)
+    todo, results, most = [3, 0, 4, 1, 2], {}, 0
+    while todo or stream.busy:
+        while todo and (stream.hungry or not stream.busy):
+            i = todo.pop(0)
+            stream.add(i, genomes[i:i + 1])
+        most = max(most, len(stream._chunks))
+        results.update(stream.step())
+    assert most >= 2  # episodes of two candidates stepped together
+    assert sorted(results) == list(range(5)) and stream.hungry and not stream.busy
+    for i, result in results.items():
+        np.testing.assert_array_equal(result.terms[0], whole.terms[i])
+        np.testing.assert_array_equal(result.costs[0], whole.costs[i])
+        assert result.fell[0] == whole.fell[i] and result.distance[0] == whole.distance[i]
+        assert result.eval_time_s[0] > 0
+
+
 def test_gains_change_the_episode(mirrored):
     genomes = population(mirrored, n=1, seed=3)
     zero = genomes.copy()

@@ -228,7 +228,7 @@ def test_the_trends_of_a_body_moving_freely_are_its_velocity(dof, speed, trend, 
 
 @pytest.mark.parametrize("early_stop", [True, False])
 def test_the_tick_checks_over_a_batch_miss_no_stop(early_stop):
-    """run_batch's check per control tick (_may_stop, reductions over the batch) says no
+    """EpisodeStream's check per control tick (_may_stop, reductions over the batch) says no
     episode stops only when the row-wise rules (_diverged, and _fallen under early stop) hold
     for none: on real states after 0.1 s, standing, tipped, with a time or a value gone."""
     model = table_model()

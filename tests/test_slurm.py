@@ -258,7 +258,7 @@ def test_submitit_launcher_starts_an_n_rank_run(slurm_env, tmp_path: Path) -> No
     test extra (hydra-submitit-launcher)."""
     if importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None:
         pytest.skip("Hydra's submitit launcher is not installed: pip install -e '.[slurm]'")
-    # 12 candidates: 3 of the reflex law's chunks of 4 (REFLEX_CHUNK), one for each rank
+    # 12 candidates, an equal share of 4 at most for each rank (workqueue.py)
     budget = ["optimizer.popsize=12", "sim.duration=0.5", "optimizer.max_generations=3",
               "seed=3", "validation.candidates=2"]
     local = tmp_path / "local.h5"

@@ -30,6 +30,18 @@ def test_a_worker_holds_two_chunks_and_only_one_near_the_end():
     assert queue.take(1) == (6, 7)
 
 
+def test_a_worker_with_a_deeper_prefetch_holds_one_fewer_near_the_end():
+    """A worker that evaluates several chunks at once (a CandidateStream, prefetch 4) holds
+    up to 4; once no more chunks are left than ranks, up to 3, the ones it steps."""
+    queue = WorkQueue(9, 1, workers=1, prefetch=4)
+    assert [queue.take(1) for _ in range(5)] == [(0, 1), (1, 2), (2, 3), (3, 4), None]
+    assert [queue.take(0), queue.take(0), queue.take(0)] == [(4, 5), (5, 6), (6, 7)]
+    queue.replied(1, (0, 1))
+    assert queue.take(1) is None  # 2 left <= 2 ranks, and it holds 3
+    queue.replied(1, (1, 2))
+    assert queue.take(1) == (7, 8)
+
+
 def test_the_master_steals_a_queued_chunk_and_the_first_result_is_kept():
     queue = WorkQueue(5, 1, workers=1)
     assert [queue.take(1), queue.take(1), queue.take(0), queue.take(0), queue.take(0)] == \
