@@ -533,8 +533,9 @@ class EpisodeStream:
             self._shared_s += (self._mark - clock) / b
             return []
         bad = sim._diverged(last, due)
-        stop = bad | sim._fallen(last) if sim.early_stop else bad
-        stop |= self._planned <= self._done
+        stop = bad | (self._planned <= self._done)  # a new array: `bad` stays the divergence
+        if sim.early_stop:
+            stop |= sim._fallen(last)
         if turned is not None:
             stop |= turned
         self._mark = time.perf_counter()

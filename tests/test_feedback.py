@@ -161,6 +161,19 @@ def test_a_stream_fed_as_a_worker_feeds_it_gives_the_same_costs():
         assert result.eval_time_s[0] > 0
 
 
+def test_early_stop_only_saves_time_in_closed_loop(mirrored):
+    """Without early stop an episode runs to its planned end and is not called diverged
+    there; a candidate that stays up gets the same bits either way."""
+    genomes = population(mirrored, n=6, seed=4)
+    stopped = mirrored.evaluate(genomes)
+    full = evaluator("sharing=mirrored", "sim.early_stop=false").evaluate(genomes)
+    assert not stopped.diverged.any() and not full.diverged.any()
+    up = ~stopped.fell
+    assert up.any() and stopped.fell.any()  # both kinds are compared
+    np.testing.assert_array_equal(full.terms[up], stopped.terms[up])
+    np.testing.assert_array_equal(full.fell, stopped.fell)
+
+
 def test_gains_change_the_episode(mirrored):
     genomes = population(mirrored, n=1, seed=3)
     zero = genomes.copy()
