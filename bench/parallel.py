@@ -1,11 +1,13 @@
 """Parallel: evals/s of real `mpirun -n 1` vs `-n 2` runs, the master's share, dispatch overhead.
 
 1. Scaling. Real runs of `evogen-dist` at the defaults with optimizer.max_generations=20,
-   interleaved n1, n2, n1, n2 ... (each in a scratch directory). Both run the same populations
-   (checked: the logged costs are bitwise equal). Evals/s counts the generation loop, the
-   run file's elapsed_s at the last generation (start-up, Hydra, imports and model compilation
-   excluded; the end-to-end figure, from the process's wall time, is in the JSON). Figure:
-   efficiency = median over pairs of (evals/s at n2 / evals/s at n1) / 2.
+   interleaved n1, n2, n1, n2 ... (each in a scratch directory), pair i at the i-th of
+   `--seeds` (0, 11, 12: the defaults' seed and two that nothing was tuned on). Both runs of
+   a pair run the same populations (checked: the logged costs are bitwise equal). Evals/s
+   counts the generation loop, the run file's elapsed_s at the last generation (start-up,
+   Hydra, imports and model compilation excluded; the end-to-end figure, from the process's
+   wall time, is in the JSON). Figure: efficiency = median over pairs of (evals/s at n2 /
+   evals/s at n1) / 2.
 
    Beside it, the machine's own ceiling: two independent single-process evaluators (no MPI)
    at once vs one, measured after each pair, and a candidate's mean evaluation time at n2
@@ -47,7 +49,7 @@ master's measured dispatch work for one worker, b = its CPU time at -n 2 (the ma
 the workers one after the other, so linear; the polling latency paid once). The
 oversubscribed medians (3b) measure the scheduler, not MPI, and give a pessimistic bound.
 
-    python bench/parallel.py [--pairs 3] [--generations 20]
+    python bench/parallel.py [--pairs 3] [--seeds 0,11,12] [--generations 20]
 """
 
 from __future__ import annotations
@@ -104,26 +106,30 @@ def run_metrics(path: Path) -> dict:
         }
 
 
-def scaling(pairs: int, generations: int, scratch: Path, ceiling_seconds: float) -> dict:
+def scaling(pairs: int, seeds: list[int], generations: int, scratch: Path,
+            ceiling_seconds: float) -> dict:
     overrides = [f"optimizer.max_generations={generations}"]
     runs: dict[int, list[dict]] = {1: [], 2: []}
     ceiling: list[dict] = []
     for i in range(pairs):
+        seed = seeds[i % len(seeds)]
         for n in (1, 2):
             path = scratch / f"scaling-n{n}-{i}.h5"
-            wall, _ = benchlib.run_timed(
-                benchlib.evogen_dist_command(n, [*overrides, f"run.path={path}"]), cwd=scratch)
+            wall, _ = benchlib.run_timed(benchlib.evogen_dist_command(
+                n, [*overrides, f"seed={seed}", f"run.path={path}"]), cwd=scratch)
             m = run_metrics(path)
+            m["seed"] = seed
             m["process_wall_s"] = wall
             m["end_to_end_evals_per_s"] = m["evaluations"] / wall
             runs[n].append(m)
-            print(f"  -n {n}: {m['evals_per_s']:.1f} evals/s in the loop, "
+            print(f"  seed {seed} -n {n}: {m['evals_per_s']:.1f} evals/s in the loop, "
                   f"{m['end_to_end_evals_per_s']:.1f} end to end; master share "
                   f"{m['master_share']:.1%}, imbalance {m['imbalance_share']:.1%}",
                   file=sys.stderr)
         print("  the machine's ceiling:", file=sys.stderr)
         ceiling.append(hardware_ceiling(1, ceiling_seconds))
-    same = all(np.array_equal(a["costs"], b["costs"]) for a in runs[1] for b in runs[2])
+    same = all(np.array_equal(a["costs"], b["costs"])
+               for a, b in zip(runs[1], runs[2], strict=True))
     for ms in runs.values():
         for m in ms:
             del m["costs"]
@@ -139,6 +145,7 @@ def scaling(pairs: int, generations: int, scratch: Path, ceiling_seconds: float)
             "relative_to_ceiling": benchlib.median([s / c for s, c in
                                                     zip(pair_speedups, ceilings, strict=True)]),
             "speedup_end_to_end": e2e, "overrides": overrides,
+            "seeds": [seeds[i % len(seeds)] for i in range(pairs)],
             "master_share_n2": benchlib.median([m["master_share"] for m in runs[2]]),
             "imbalance_share_n2": benchlib.median([m["imbalance_share"] for m in runs[2]]),
             "master_share_n1": benchlib.median([m["master_share"] for m in runs[1]])}
@@ -350,6 +357,8 @@ def ranks_kept_busy(masters: dict[str, dict[int, dict[str, float]]], disp: dict[
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--pairs", type=int, default=3, help="n1/n2 run pairs")
+    parser.add_argument("--seeds", default="0,11,12",
+                        help="comma-separated: pair i runs at the i-th (cycled)")
     parser.add_argument("--generations", type=int, default=20)  # as README's figures
     parser.add_argument("--dispatch-rounds", type=int, default=2)
     parser.add_argument("--ceiling-seconds", type=float, default=4.0,
@@ -363,7 +372,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="evogen-bench-") as tmp:
         scratch = Path(tmp)
         print("scaling runs:", file=sys.stderr)
-        scale = scaling(args.pairs, args.generations, scratch, args.ceiling_seconds)
+        seeds = [int(s) for s in args.seeds.split(",")]
+        scale = scaling(args.pairs, seeds, args.generations, scratch, args.ceiling_seconds)
         print("dispatch:", file=sys.stderr)
         disp = dispatch(scratch, args.dispatch_rounds)
         print("master work:", file=sys.stderr)
@@ -384,7 +394,8 @@ def main() -> None:
         benchlib.figure(
             "parallel efficiency, -n 2 vs -n 1", efficiency, unit="(evals/s ratio / 2)",
             how=(f"{args.pairs} interleaved pairs of real mpirun runs at the defaults (early "
-                 f"stop on), {args.generations} generations; generation loop from the run file "
+                 f"stop on), seeds {', '.join(map(str, scale['seeds']))}, "
+                 f"{args.generations} generations; generation loop from the run file "
                  f"(end to end incl. start-up: {e2e:.2f}); same costs at n1 and n2: "
                  f"{scale['same_costs_n1_n2']}; a candidate's mean evaluation time at n2 is "
                  f"{slowdown:.2f}x that at n1")),
@@ -410,7 +421,10 @@ def main() -> None:
                  "rank's, over the generation's period, summed (the work queue: single "
                  "candidates handed out as ranks finish; under the reflex law each rank "
                  "steps up to evaluate.STREAM_EPISODES episodes together, a candidate "
-                 "starting as soon as its episodes fit)")),
+                 "starting as soon as its episodes fit; at the tail, when the chunks left "
+                 "fit in one pass of both ranks, a rank that still steps gets one only if it "
+                 "has not taken more than the other, workqueue.py; median over the pairs' "
+                 "seeds)")),
         benchlib.figure(
             "dispatch overhead per candidate, -n 2", d2 / zero[2]["popsize"] * 1e6,
             unit="us (zero-cost evaluator)",

@@ -52,9 +52,10 @@ _RESULT, _ERROR, _CONTROL, _POPULATION, _LEAVING = 17, 18, 19, 20, 21  # message
 _ASSIGN, _SKIP, _RELEASE = 0, 1, 2  # control: evaluate [lo, hi); skip it; the population is done
 _EVALUATED, _FAILED, _SKIPPED = 0, 1, 2  # what a worker's answer for a chunk says
 # The master's MPI thread polls for answers (MPI's blocking calls spin): seldom while the
-# master's own thread evaluates and every worker holds its next chunk (WorkQueue.stocked),
-# since each poll takes the GIL from that thread's Python (at 0.5 ms throughout, the
-# master's own candidates took 15 % longer than a worker's; at 5 ms, 3 %); often otherwise,
+# master's own thread evaluates and every worker still evaluates when it answers
+# (WorkQueue.stocked), since each poll takes the GIL from that thread's Python (at 0.5 ms
+# throughout, the master's own candidates took 15 % longer than a worker's; at 5 ms, 3 %);
+# often otherwise,
 # when an answer taken in late would leave a rank idle; most often once the master's own
 # work is done, when it only waits (each poll a few us of its otherwise idle core).
 _POLL_S, _POLL_STOCKED_S, _POLL_DONE_S = 0.0005, 0.005, 0.0001
@@ -205,7 +206,7 @@ class Cluster:
         rank has work. Raises RankUnresponsive for a rank silent past `deadline`, then
         meanwhile's exception, then EvaluationFailed for the lowest failing rank."""
         queue = WorkQueue(len(items), chunk, self.size - 1, prefetch=work.prefetch,
-                          takeover=work.takeover)
+                          takeover=work.takeover, width=work.width)
         outcome = _Outcome()
         released: set[int] = set()
         handing_out = time.thread_time()
@@ -261,6 +262,8 @@ class Cluster:
                 polled = time.thread_time()
                 for worker, piece in queue.cancels():
                     self._control(worker, _SKIP, piece)
+                for worker in queue.refused():  # another rank has taken as many since
+                    self._give(queue, worker, released)
                 if request is None:
                     request = self.comm.Irecv(buffer, source=MPI.ANY_SOURCE, tag=_RESULT)
                 if not request.Test(status):
@@ -367,7 +370,8 @@ def _evaluate_own(work: RowStream, items: NDArray, label: str, queue: WorkQueue,
         while True:
             try:
                 while work.hungry or not work.busy:
-                    piece = queue.take() or (None if work.busy else queue.steal())
+                    piece = queue.take(idle=not work.busy) or (None if work.busy
+                                                                else queue.steal())
                     if piece is None:
                         break
                     started[piece[0]] = piece
@@ -405,6 +409,7 @@ class RowStream(Protocol):
 
     prefetch: int  # chunks a worker holds from the work queue: those in flight, and the next
     takeover: bool  # whether an idle rank may take over a chunk a worker holds (workqueue.py)
+    width: int  # chunks it steps at once (workqueue.py's tail)
 
     def add(self, first: int, items: NDArray) -> None:
         """Take items first, first + 1, ... (k, item_width) as one chunk."""
@@ -427,7 +432,7 @@ class RowStream(Protocol):
 class _OneAtATime:
     """A RowStream over a function of a chunk's items: a step applies it to the oldest chunk."""
 
-    prefetch, takeover = 2, True
+    prefetch, takeover, width = 2, True, 1
 
     def __init__(self, function: Callable[[NDArray], NDArray]) -> None:
         self.function = function
@@ -462,6 +467,7 @@ class EvaluationStream(Protocol):
 
     prefetch: int
     takeover: bool
+    width: int
     hungry: bool
     busy: bool
 
@@ -477,7 +483,7 @@ class _EvaluationRows:
 
     def __init__(self, stream: EvaluationStream) -> None:
         self.stream = stream
-        self.prefetch, self.takeover = stream.prefetch, stream.takeover
+        self.prefetch, self.takeover, self.width = stream.prefetch, stream.takeover, stream.width
 
     def add(self, first: int, items: NDArray) -> None:
         self.stream.add(first, items)

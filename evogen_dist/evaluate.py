@@ -365,7 +365,8 @@ class CandidateStream:
         self.capacity = capacity
         # chunks (of one candidate) a worker holds: those stepping, and the next; each starts
         # once a slot frees, so none is left for another rank to take over
-        self.prefetch = capacity // len(evaluator.episodes) + 1
+        self.width = max(1, capacity // len(evaluator.episodes))  # candidates stepped at once
+        self.prefetch = self.width + 1
         self.takeover = False
         self._episodes = evaluator.simulators[slot].stream(
             StreamLaw(reflex, capacity, self._n_ticks), reflex.tick, capacity,

@@ -6,11 +6,16 @@ consecutive indices [lo, hi), handed out in order as ranks ask:
 
 - every worker holds at most `prefetch` chunks (those it evaluates, one at a time or several
   at once, and the next; never more than an equal share of the population's chunks among
-  the ranks), so it never waits for the master between two chunks; once no more
-  chunks are left than ranks, a worker gets its next chunk only when it holds fewer than
-  prefetch - 1 (for one at a time: none), so that the last chunks go to whoever finishes
-  first;
+  the ranks), so it never waits for the master between two chunks;
 - the master (rank 0) takes chunks from the same queue between its own evaluations;
+- the tail: once the chunks left fit in one pass of every rank (ranks x `width`, the chunks a
+  rank evaluates at once), a worker gets its next chunk only when it holds fewer than
+  prefetch - 1 (for one at a time: none), so that the last chunks go to whoever finishes
+  first; and a rank that still evaluates gets one only if it has not taken more chunks
+  than another rank (`refused` lists the workers to offer it again). Ranks that step
+  several chunks at once free their slots at once when their episodes end together (no
+  candidate falls): without that rule the first to finish would take every chunk left and
+  step them alone while the others wait;
 - once the queue is empty, a rank that runs out (the master, or a worker that holds nothing)
   takes over ("steals") a chunk that another worker holds but has not started, so that no
   rank starts a chunk after another ran out of work (with `takeover`: not for workers that
@@ -40,36 +45,60 @@ class WorkQueue:
     """One generation's chunks of `n` candidates, `chunk` at a time, for ranks 1..workers."""
 
     def __init__(self, n: int, chunk: int, workers: int, prefetch: int = 2,
-                 takeover: bool = True) -> None:
-        if chunk < 1 or prefetch < 1:
-            raise ValueError(f"chunk {chunk} and prefetch {prefetch} must be >= 1")
+                 takeover: bool = True, width: int = 1) -> None:
+        if chunk < 1 or prefetch < 1 or width < 1:
+            raise ValueError(f"chunk {chunk}, prefetch {prefetch} and width {width} must be "
+                             ">= 1")
         self._todo = chunks(n, chunk)
         self._todo.reverse()  # pop() hands out the lowest indices first
         self.n_chunks = len(self._todo)
         self.prefetch = min(prefetch, -(-self.n_chunks // (workers + 1)))  # a fair share
         self.takeover = takeover
+        self.width = width
         self.held: dict[int, list[Chunk]] = {w: [] for w in range(1, workers + 1)}
+        self._taken = [0] * (workers + 1)  # chunks each rank took (0: the master)
+        self._refused: set[int] = set()  # workers refused at the tail for taking more
         self._filled: set[Chunk] = set()
         self._stolen: set[Chunk] = set()
         self._cancels: list[tuple[int, Chunk]] = []  # (worker, chunk) to tell to skip it
         self._stopped = False
         self._lock = threading.Lock()
 
-    def take(self, worker: int = 0) -> Chunk | None:
-        """The next chunk for `worker` (0: the master), or None: none left, the worker
-        holds `prefetch` already (or prefetch - 1, once no more are left than ranks), or the
-        queue is stopped."""
+    def take(self, worker: int = 0, idle: bool = True) -> Chunk | None:
+        """The next chunk for `worker` (0: the master, `idle` if it evaluates nothing), or
+        None: none left, the worker holds `prefetch` already (prefetch - 1 at the tail), at
+        the tail it still evaluates and took more chunks than another rank, or the queue is
+        stopped."""
         with self._lock:
             if self._stopped or not self._todo:
                 return None
-            held = self.held.get(worker, ())
-            last = len(self._todo) <= len(self.held) + 1
-            if len(held) >= (self.prefetch - 1 if last else self.prefetch) and held:
+            tail = self._tail()
+            if worker:
+                held = self.held[worker]
+                if held and len(held) >= (self.prefetch - 1 if tail else self.prefetch):
+                    return None
+                idle = not held
+            others = self._taken[:worker] + self._taken[worker + 1:]
+            if tail and not idle and self._taken[worker] > min(others, default=0):
+                if worker:
+                    self._refused.add(worker)
                 return None
             piece = self._todo.pop()
+            self._taken[worker] += 1
             if worker:
                 held.append(piece)
             return piece
+
+    def _tail(self) -> bool:
+        """Whether the chunks left fit in one pass of every rank (lock held)."""
+        return len(self._todo) <= len(self._taken) * self.width
+
+    def refused(self) -> list[int]:
+        """Workers refused a chunk at the tail since the last call: offer them one again."""
+        with self._lock:
+            out = sorted(self._refused)
+            self._refused.clear()
+            return out
 
     def steal(self, thief: int = 0) -> Chunk | None:
         """For a rank that take() gave nothing and that holds nothing (0: the master): a
@@ -86,6 +115,7 @@ class WorkQueue:
             piece, worker = max(queued)
             self._stolen.add(piece)
             self._cancels.append((worker, piece))
+            self._taken[thief] += 1
             if thief:
                 self.held[thief].append(piece)
             return piece
@@ -117,10 +147,12 @@ class WorkQueue:
 
     @property
     def stocked(self) -> bool:
-        """Every worker holds `prefetch` chunks: each has its next one when it answers for the
-        one it evaluates, so the master may be slow to take the answer in."""
+        """Every worker holds its next chunk (one at a time: `prefetch` chunks) or, stepping
+        several at once, a chunk besides the one it may answer for: each still evaluates when
+        it answers, so the master may be slow to take the answer in."""
         with self._lock:
-            return all(len(pieces) >= self.prefetch for pieces in self.held.values())
+            full = self.prefetch if self.width == 1 else min(2, self.prefetch)
+            return all(len(pieces) >= full for pieces in self.held.values())
 
     def stop(self) -> None:
         """Hand out nothing more (a failure); the chunks held are still answered for."""

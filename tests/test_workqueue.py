@@ -31,15 +31,43 @@ def test_a_worker_holds_two_chunks_and_only_one_near_the_end():
 
 
 def test_a_worker_with_a_deeper_prefetch_holds_one_fewer_near_the_end():
-    """A worker that evaluates several chunks at once (a CandidateStream, prefetch 4) holds
-    up to 4; once no more chunks are left than ranks, up to 3, the ones it steps."""
-    queue = WorkQueue(9, 1, workers=1, prefetch=4)
+    """A worker that evaluates several chunks at once (a CandidateStream stepping 3, prefetch
+    4) holds up to 4; once the chunks left fit in one pass of both ranks, up to 3, the ones
+    it steps."""
+    queue = WorkQueue(12, 1, workers=1, prefetch=4, width=3)
     assert [queue.take(1) for _ in range(5)] == [(0, 1), (1, 2), (2, 3), (3, 4), None]
-    assert [queue.take(0), queue.take(0), queue.take(0)] == [(4, 5), (5, 6), (6, 7)]
+    assert [queue.take(0) for _ in range(4)] == [(4, 5), (5, 6), (6, 7), (7, 8)]
     queue.replied(1, (0, 1))
-    assert queue.take(1) is None  # 2 left <= 2 ranks, and it holds 3
+    assert queue.take(1) is None  # 4 left <= 2 ranks x 3, and it holds 3
     queue.replied(1, (1, 2))
-    assert queue.take(1) == (7, 8)
+    assert queue.take(1) == (8, 9)
+
+
+def test_ranks_whose_episodes_end_together_share_the_tail():
+    """Two ranks that step 4 candidates at once (prefetch 5) and free their slots at the
+    same tick (no candidate falls): the worker answers first, yet the 16 candidates split
+    8 and 8 instead of the worker taking every chunk left."""
+    queue = WorkQueue(16, 1, workers=1, prefetch=5, width=4)
+    first = [queue.take(1) for _ in range(6)]
+    assert first[:5] == [(k, k + 1) for k in range(5)] and first[5] is None
+    assert [queue.take(0, idle=k == 0) for k in range(4)] == [(k, k + 1) for k in range(5, 9)]
+    for piece in first[:4]:  # 7 left, the tail; the worker's first 4 end, its fifth steps on
+        queue.replied(1, piece)
+        assert queue.take(1) is None  # it took 5, the master 4
+    assert queue.refused() == [1] and queue.refused() == []
+    taken = {0: 4, 1: 5}
+    for rank in (0, 1, 0, 1):  # each takes until it is ahead, then waits for the other
+        while queue.take(rank, idle=False) is not None:
+            taken[rank] += 1
+    assert queue.take(0) is None and taken == {0: 8, 1: 8}
+
+
+def test_a_rank_ahead_is_refused_at_the_tail_unless_idle():
+    queue = WorkQueue(6, 1, workers=1, prefetch=3, width=2)
+    assert [queue.take(1), queue.take(1), queue.take(1)] == [(0, 1), (1, 2), None]
+    assert [queue.take(0, idle=False) for _ in range(3)] == [(2, 3), (3, 4), (4, 5)]
+    assert queue.take(0, idle=False) is None  # 3 taken against the worker's 2
+    assert queue.take(0, idle=True) == (5, 6)  # but it has nothing to evaluate
 
 
 def test_the_master_steals_a_queued_chunk_and_the_first_result_is_kept():
