@@ -62,9 +62,9 @@ def _machine_line(results: list[dict]) -> str:
     span = dates[0] if dates[0] == dates[-1] else f"{dates[0]} to {dates[-1]}"
     loads = [x for r in results for k in ("load_average_at_start", "load_average_at_end")
              for x in r["machine"].get(k, [])[:1]]
-    p = m["packages"]
-    versions = ", ".join(f"{k} {p[k]}" for k in ("mujoco", "cma", "numpy", "mpi4py", "mpich",
-                                                 "h5py") if p.get(k))
+    versions = ", ".join(_versions(results, k) for k in ("mujoco", "cma", "numpy", "mpi4py",
+                                                         "mpich", "h5py")
+                         if any(r["machine"]["packages"].get(k) for r in results))
     at: dict[str, list[str]] = {}  # commit (+ if changed since) -> the benchmarks run there
     for r in results:
         c = r["machine"].get("code") or {}
@@ -78,6 +78,18 @@ def _machine_line(results: list[dict]) -> str:
     load = f"; 1-minute load average {min(loads):.1f} to {max(loads):.1f}" if loads else ""
     return (f"Measured on {m['cpu']} ({m['cores']} cores, {m['os']}), {span}, Python "
             f"{m['python']}, {versions}{code}{load}.")
+
+
+def _versions(results: list[dict], package: str) -> str:
+    """"mujoco 4.1.0", or, where the benchmarks ran on several releases, each with its own:
+    "mujoco 4.0.1 (sim_efficiency, ...), 4.1.0 (parallel)"."""
+    ran: dict[str, list[str]] = {}
+    for r in results:
+        if version := r["machine"]["packages"].get(package):
+            ran.setdefault(version, []).append(r["benchmark"])
+    if len(ran) == 1:
+        return f"{package} {next(iter(ran))}"
+    return f"{package} " + ", ".join(f"{v} ({', '.join(ran[v])})" for v in sorted(ran))
 
 
 def _ranks_table(parallel: dict) -> list[str]:
