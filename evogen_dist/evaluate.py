@@ -222,13 +222,20 @@ class Evaluator:
         """Episodes [candidate][plan] of genomes (n, D) under the reflex law on `sim`;
         options: schedules, kicks (the learning episodes' are `training_kicks`), progress of
         feedback.run_closed_loop."""
-        params = self.signal_params(genomes)
-        periods = signals.gait_period(params) if self._needs_periods else None
+        signal, gains, periods = self._law_inputs(genomes, max(p.n_steps for p in plans))
         return run_closed_loop(
-            sim, self.reflex, self._signal_of(params, max(p.n_steps for p in plans)),
-            self.genome_map.to_gains(genomes), np.stack([p.initial_state for p in plans]),
+            sim, self.reflex, signal, gains, np.stack([p.initial_state for p in plans]),
             np.array([p.n_steps for p in plans]), np.array([p.heading for p in plans]),
             periods=periods, states=states, **options)
+
+    def _law_inputs(self, genomes: NDArray, n_steps: int
+                    ) -> tuple[NDArray, NDArray, NDArray | None]:
+        """What the reflex law needs of genomes (n, D): the open-loop signal values (n,
+        n_steps, J) rad, the gains (n, J, G), and the gaits' periods (n,) s if the cost
+        needs them (else None)."""
+        params = self.signal_params(genomes)
+        periods = signals.gait_period(params) if self._needs_periods else None
+        return self._signal_of(params, n_steps), self.genome_map.to_gains(genomes), periods
 
     def pushes(self, plans: list[EpisodePlan]) -> dict[int, NDArray] | None:
         """{step: (E, nv)} the qvel changes of the plans' pushes (feedback.push_kicks, on the
@@ -336,7 +343,6 @@ class Evaluator:
 class _Chunk:
     """The episodes of a chunk's n candidates x E plans, as their summaries come in."""
 
-    genomes: int  # n
     terms: NDArray  # (n, E, K)
     diverged: NDArray  # (n,) bool
     fell: NDArray  # (n,) bool
@@ -378,10 +384,7 @@ class CandidateStream:
         ev, clock = self.evaluator, time.perf_counter()
         genomes = np.asarray(genomes, dtype=np.float64).reshape(-1, ev.genome_map.size)
         try:
-            params = ev.signal_params(genomes)
-            periods = signals.gait_period(params) if ev._needs_periods else None
-            signal = ev._signal_of(params, ev.max_steps)
-            gains = ev.genome_map.to_gains(genomes)
+            signal, gains, periods = ev._law_inputs(genomes, ev.max_steps)
         except Exception as exc:
             raise CandidateError(first) from exc
         n, plans = len(genomes), ev.episodes
@@ -394,7 +397,7 @@ class CandidateStream:
                     period=None if periods is None else float(periods[i]),
                     heading_cmd=plan.heading, kicks=self._kicks[e]))
         seconds = np.full(n, (time.perf_counter() - clock) / n)
-        self._chunks[first] = _Chunk(n, np.empty((n, len(plans), len(ev.term_names))),
+        self._chunks[first] = _Chunk(np.empty((n, len(plans), len(ev.term_names))),
                                      np.zeros(n, bool), np.zeros(n, bool), np.empty(n),
                                      seconds, n * len(plans))
 

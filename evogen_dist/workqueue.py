@@ -78,8 +78,8 @@ class WorkQueue:
                 if held and len(held) >= (self.prefetch - 1 if tail else self.prefetch):
                     return None
                 idle = not held
-            others = self._taken[:worker] + self._taken[worker + 1:]
-            if tail and not idle and self._taken[worker] > min(others, default=0):
+            if tail and not idle and self._taken[worker] > min(
+                    (n for rank, n in enumerate(self._taken) if rank != worker), default=0):
                 if worker:
                     self._refused.add(worker)
                 return None
