@@ -24,7 +24,7 @@ import numpy as np
 
 from evogen_dist.config import CreatureConfig
 from evogen_dist.creatures import build_creature
-from evogen_dist.creatures.geometry import tip_geoms
+from evogen_dist.creatures.geometry import posed, tip_geoms
 
 
 SAMPLES = 60  # angles across a joint's range
@@ -52,11 +52,7 @@ def bounds(path: str) -> list[dict]:
     frequency cap and foot travel in x that give the highest speed bound."""
     creature = build_creature(CreatureConfig(name="mjcf", path=path), timestep=0.004)
     model = creature.model()
-    data = mujoco.MjData(model)
-    data.qpos[:] = creature.init_qpos
-    mujoco.mj_forward(model, data)
-    inertia = np.zeros((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, inertia)
+    data, inertia = posed(model, creature.init_qpos)
     leg = creature.legs[0]
     last = model.joint(creature.joint_names[leg.joints[-1]]).id
     tip, foot = foot_point(model, data, tip_geoms(model, [last])[0])
@@ -76,7 +72,7 @@ def bounds(path: str) -> list[dict]:
         best = {"bound_bl_s": 0.0}
         for width in range(1, SAMPLES + 1):  # a sweep over `width` samples of the range
             amplitude = (high - low) * width / SAMPLES / 2
-            frequency = math.sqrt(torque / (inertia[dof, dof] * amplitude)) / (2 * math.pi)
+            frequency = math.sqrt(torque / (inertia[dof] * amplitude)) / (2 * math.pi)
             sweep = max(np.ptp(x[i:i + width + 1]) for i in range(SAMPLES - width + 1))
             if sweep * frequency / creature.body_length > best["bound_bl_s"]:
                 best = {"bound_bl_s": sweep * frequency / creature.body_length,
@@ -84,7 +80,7 @@ def bounds(path: str) -> list[dict]:
                         "sweep_m": sweep}
         rows.append({"model": path, "joint": creature.joint_names[j],
                      "range_deg": np.degrees([low, high]).round(1).tolist(),
-                     "inertia": inertia[dof, dof], "armature": float(model.dof_armature[dof]),
+                     "inertia": inertia[dof], "armature": float(model.dof_armature[dof]),
                      "torque": torque, "body_length": creature.body_length,
                      "f_max_hz": 0.0, "sweep_m": 0.0, "amplitude_deg": 0.0, **best})
     return rows

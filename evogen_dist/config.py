@@ -108,6 +108,12 @@ class CreatureConfig:
     # Rotor inertia of every servo: joint armature >= armature_scale * m h^2, kg m^2. Steadies
     # the light shins and feet, so that sim.timestep can go up to 10 ms.
     armature_scale: float = 0.005
+    # creature=mjcf: a servo whose kp is derived (not a file's position servo's) is at least
+    # as stiff as gives it a natural frequency sqrt(kp / I) of this multiple of the top of the
+    # frequency search interval, I the joint's inertia at the standing pose (armature
+    # included); 0: no floor. 2: a critically damped servo follows a sinusoid at that top
+    # frequency with 1 / (1 + 1/2^2) = 80 % of its amplitude. The built-ins have 2.4 to 3.4.
+    servo_frequency_ratio: float = 2.0
     self_collision: bool = True  # legs collide with each other and with the body
 
 

@@ -45,7 +45,8 @@ def check(cfg: Config) -> Config:
     for key in ("torso_length", "torso_width", "torso_height", "thigh_length", "shin_length",
                 "limb_radius", "ball_radius", "density", "kp_scale", "torque_scale"):
         _positive(f"creature.{key}", getattr(cfg.creature, key))
-    for key in ("foot_length", "stance_width", "dampratio", "armature_scale"):
+    for key in ("foot_length", "stance_width", "dampratio", "armature_scale",
+                "servo_frequency_ratio"):
         _positive(f"creature.{key}", getattr(cfg.creature, key), allow_zero=True)
 
     sh = cfg.sharing

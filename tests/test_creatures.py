@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from evogen_dist.config import ConfigError, CreatureConfig, FeedbackConfig, SharingConfig
 from evogen_dist.creatures import Creature, build_creature
+from evogen_dist.creatures.geometry import posed
 from evogen_dist.sharing import build_genome_map
 
 DATA = Path(__file__).parent / "data"
@@ -381,7 +382,8 @@ def test_a_files_actuator_strengths_become_the_servos_torque_limits(tmp_path: Pa
     legs = (DATA / "ant_like_legs.xml").read_text()
     (tmp_path / "ant_like_legs.xml").write_text(
         legs.replace('name="FrontLeftKnee"', 'name="FrontLeftKnee" actuatorfrcrange="-7 7"'))
-    creature = build_creature(_mjcf(tmp_path / "ant_like.xml"), timestep=TIMESTEP)
+    creature = build_creature(_mjcf(tmp_path / "ant_like.xml", servo_frequency_ratio=0.0),
+                              timestep=TIMESTEP)
     model = creature.model()
     limit = dict(zip(creature.joint_names, model.actuator_forcerange[:, 1]))
     derived = CreatureConfig().torque_scale * creature.tau_ref
@@ -410,7 +412,8 @@ def test_a_position_servo_of_the_file_keeps_its_stiffness(tmp_path) -> None:
                         '<position joint="FrontLeftKnee" kp="40"/>')
     (tmp_path / "ant_like.xml").write_text(text)
     (tmp_path / "ant_like_legs.xml").write_text((DATA / "ant_like_legs.xml").read_text())
-    creature = build_creature(_mjcf(tmp_path / "ant_like.xml"), timestep=TIMESTEP)
+    creature = build_creature(_mjcf(tmp_path / "ant_like.xml", servo_frequency_ratio=0.0),
+                              timestep=TIMESTEP)
     model = creature.model()
     kp = dict(zip(creature.joint_names, model.actuator_gainprm[:, 0]))
     limit = dict(zip(creature.joint_names, model.actuator_forcerange[:, 1]))
@@ -421,6 +424,43 @@ def test_a_position_servo_of_the_file_keeps_its_stiffness(tmp_path) -> None:
         assert kp[joint] == pytest.approx(ratio * limit[joint], rel=1e-5)
     assert ("servo stiffness from the file's position servos: 1 of 8 joints, kp 40 to 40 "
             "N m/rad") in creature.notes
+
+
+def test_derived_servos_are_stiff_enough_to_follow_the_fastest_gait(tmp_path: Path) -> None:
+    """ant_like's motors (30 N m on joints of armature 0.01 and heavy legs) with the
+    proportional kp track at 1 to 1.3 x the top searched frequency: its kp is raised to
+    servo_frequency_ratio x that frequency, never lowered, and a file's position servo keeps
+    its own (FrontLeftHip here)."""
+    text = (DATA / "ant_like.xml").read_text().replace(
+        '<motor joint="FrontLeftHip"/>',
+        '<position joint="FrontLeftHip" kp="10" forcelimited="true" forcerange="-12 12"/>')
+    (tmp_path / "ant_like.xml").write_text(text)
+    (tmp_path / "ant_like_legs.xml").write_text((DATA / "ant_like_legs.xml").read_text())
+
+    def servos(ratio: float) -> tuple[Creature, dict[str, float], dict[str, float]]:
+        creature = build_creature(_mjcf(tmp_path / "ant_like.xml",
+                                        servo_frequency_ratio=ratio), timestep=TIMESTEP)
+        model = creature.model()
+        _, inertia = posed(model, creature.init_qpos)
+        kp = model.actuator_gainprm[:, 0]
+        natural = np.sqrt(kp / inertia[creature.joint_dofadr]) / (2 * math.pi)
+        top = creature.search_bounds["omega"][:, 1].max() / (2 * math.pi)
+        return (creature, dict(zip(creature.joint_names, kp)),
+                dict(zip(creature.joint_names, natural / top)))
+
+    plain, plain_kp, plain_ratio = servos(0.0)
+    stiff, stiff_kp, stiff_ratio = servos(2.5)
+    motors = [j for j in plain.joint_names if j != "FrontLeftHip"]
+    assert max(plain_ratio[j] for j in motors) < 2.0  # the proportional kp is soft here
+    for joint in motors:
+        assert stiff_ratio[joint] == pytest.approx(2.5, rel=1e-4)
+        assert stiff_kp[joint] > plain_kp[joint]
+    # the file's servo: gear^2 x kp, with ant_like's default gear 30
+    assert stiff_kp["FrontLeftHip"] == plain_kp["FrontLeftHip"] == pytest.approx(30 ** 2 * 10)
+    assert any(note.startswith("kp raised on 7 of 8 joints") for note in stiff.notes)
+    assert not any(note.startswith("kp raised") for note in plain.notes)
+    lenient, lenient_kp, _ = servos(0.5)  # a floor below the proportional kp changes nothing
+    assert lenient_kp == plain_kp
 
 
 def test_mesh_crawler_assets_travel_with_the_xml() -> None:

@@ -17,7 +17,9 @@ limited to +-torque_scale tau_ref, target limited to the joint range, and a roto
 (joint armature) of at least armature_scale m h^2.
 
 User MJCF files (creature=mjcf) keep their bodies, geoms, options and collision filtering;
-their actuators, sensors and keyframes are replaced. The standing pose is keyframe "home" or
+their actuators, sensors and keyframes are replaced by servos as strong as the file's
+actuators (assembly.py), whose kp, where the file gives none, lets each follow the fastest
+gait searched (creature.servo_frequency_ratio). The standing pose is keyframe "home" or
 qpos0 (with creature.pose's angles over it), hinges clipped into their ranges, lowered or
 raised until the lowest geom touches the floor. Where it does not stand (more than the feet
 on the floor after the servos held it for a second) and creature.pose is not given, a pose

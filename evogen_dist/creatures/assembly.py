@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from evogen_dist.config import ConfigError, CreatureConfig, LimbMode
 from evogen_dist.creatures import search, standing
 from evogen_dist.creatures.geometry import (creature_geoms, floor_gaps, foot_geoms, foot_motion,
-                                            subtree_geoms)
+                                            posed, subtree_geoms)
 from evogen_dist.creatures.records import (FLOOR, FREE, FRICTION, PLANE, TRACK_CAMERA, Creature,
                                            Draft, Leg, compile_spec, joint_range_of)
 
@@ -40,17 +40,30 @@ def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
 
     armature = cfg.armature_scale * mass * float(qpos[root_adr + 2]) ** 2
     derived_torque = cfg.torque_scale * tau_ref
+    least_kp = (_least_stiffness(bare, qpos, draft, armature, cfg.servo_frequency_ratio)
+                if draft.imported else {})
+    stiffened = []
     for joint in draft.joints:
         torque = draft.torque_limits.get(joint, derived_torque)
         # A file's position servo keeps its stiffness; another torque limit from the file keeps
-        # the servo's stiffness in the built-ins' proportion to it.
+        # the servo's stiffness in the built-ins' proportion to it, at least least_kp.
         kp = draft.stiffness.get(joint, cfg.kp_scale * tau_ref * (
             torque / derived_torque if derived_torque > 0 else 1.0))
+        if joint not in draft.stiffness and least_kp.get(joint, 0.0) > kp:
+            kp = least_kp[joint]
+            stiffened.append(joint)
         _add_servo(spec, joint, joint_range_of(bare, bare.joint(joint).id), kp=kp,
                    torque=torque, dampratio=cfg.dampratio)
         spec.joint(joint).armature = max(spec.joint(joint).armature, armature)
     if draft.imported:
         draft.notes += _servo_notes(draft, bare, derived_torque, armature)
+        if stiffened:
+            draft.notes.append(
+                f"kp raised on {len(stiffened)} of {len(draft.joints)} joints to "
+                f"{min(least_kp[j] for j in stiffened):.3g} to "
+                f"{max(least_kp[j] for j in stiffened):.3g} N m/rad, so that each servo's "
+                f"natural frequency sqrt(kp / I) is {cfg.servo_frequency_ratio:g} x the top "
+                "of the frequency search interval (creature.servo_frequency_ratio)")
     center = [float(qpos[bare.joint(j).qposadr[0]]) for j in draft.joints]
     spec.add_key(name="home", qpos=qpos.tolist(), ctrl=center)
     # qpos0 puts the root where it stands, so the tracking camera's offset is the intended one.
@@ -61,6 +74,29 @@ def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
     compile_spec(spec, draft.label)
     return _describe(spec.to_xml(), draft, tau_ref,
                      cfg.limbs if draft.imported and not cfg.legs else None)
+
+
+def _least_stiffness(model: mujoco.MjModel, qpos: NDArray[np.float64], draft: Draft,
+                     armature: float, ratio: float) -> dict[str, float]:
+    """{joint: kp (N m/rad)} at which the servo of each of the draft's joints has the natural
+    frequency sqrt(kp / I) = ratio x search.top_frequency, I (kg m^2) the joint's diagonal of
+    the joint-space inertia at the standing pose qpos (nq,) with its armature raised to
+    `armature`; the hip height is the mean of all the draft's legs'. {} for ratio 0."""
+    if ratio <= 0:
+        return {}
+    data, inertia = posed(model, qpos)
+    hips = [model.joint(names[0]).id for _, names in draft.legs]
+    root_joint = free_joint(model, model.body(draft.root.name).id)
+    top = search.top_frequency(search.hip_height_of(model, data, hips, root_joint),
+                               float(np.linalg.norm(model.opt.gravity)))
+    omega = 2.0 * np.pi * ratio * top  # rad/s
+    least = {}
+    for joint in draft.joints:
+        dof = int(model.jnt_dofadr[model.joint(joint).id])
+        own = (inertia[dof] - model.dof_armature[dof]
+               + max(model.dof_armature[dof], armature))
+        least[joint] = float(own * omega ** 2)
+    return least
 
 
 def _servo_notes(draft: Draft, bare: mujoco.MjModel, derived_torque: float,

@@ -11,6 +11,17 @@ from numpy.typing import NDArray
 from evogen_dist.creatures.records import PLANE
 
 
+def posed(model: mujoco.MjModel, qpos: NDArray) -> tuple[mujoco.MjData, NDArray]:
+    """MjData at pose qpos (nq,) after mj_forward, and the diagonal (nv,) of the joint-space
+    inertia matrix there (kg m^2 for hinges, armature included)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    inertia = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, inertia)
+    return data, np.diag(inertia).copy()
+
+
 def creature_geoms(model: mujoco.MjModel, root: int) -> NDArray[np.int_]:
     """Ids of the geoms on the bodies of root's subtree (root: a child of the world)."""
     return np.flatnonzero(model.body_rootid[model.geom_bodyid] == root)

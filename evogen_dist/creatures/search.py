@@ -44,15 +44,26 @@ def shape_bounds(joint_range: NDArray[np.float64], hip_height: float,
     return {"a": magnitude, "omega": omega}
 
 
+def top_frequency(hip_height: float, gravity: float) -> float:
+    """Hz, the top of the frequency search interval for legs of hip_height (m)."""
+    return FREQUENCY_RANGE[1] * pendulum_frequency(hip_height, gravity)
+
+
+def hip_height_of(model: mujoco.MjModel, data: mujoco.MjData, hips: list[int],
+                  root_joint: int) -> float:
+    """m, the mean height of the legs' first joints `hips` (ids) in `data` (after
+    mj_kinematics, floor at z = 0), or the root's height for a creature without legs."""
+    return (float(np.mean(data.xanchor[hips, 2])) if hips
+            else float(data.qpos[model.jnt_qposadr[root_joint] + 2]))
+
+
 def from_model(model: mujoco.MjModel, data: mujoco.MjData, joints: NDArray[np.int_],
                hips: list[int], root_joint: int
                ) -> tuple[dict[str, NDArray[np.float64]], float]:
     """shape_bounds of the actuated `joints` (ids) of `model` standing as in `data` (after
-    mj_forward, floor at z = 0), and the hip height used: the mean height of the legs' first
-    joints `hips` (ids), or the root's height for a creature without legs."""
+    mj_forward, floor at z = 0), and the hip height used (`hip_height_of`)."""
     joint_range = np.array([joint_range_of(model, int(j)) for j in joints])
-    hip_height = (float(np.mean(data.xanchor[hips, 2])) if hips
-                  else float(data.qpos[model.jnt_qposadr[root_joint] + 2]))
+    hip_height = hip_height_of(model, data, hips, root_joint)
     gravity = float(np.linalg.norm(model.opt.gravity))
     return shape_bounds(joint_range, hip_height, gravity), hip_height
 
