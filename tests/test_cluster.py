@@ -246,6 +246,7 @@ def test_kill_minus_nine_of_a_rank_ends_the_job(workdir):
     ("optimizer.popsize=many", "optimizer.popsize"),
     ("sim.duration=-1", "sim.duration"),
     ("cost.w_fall=-3", "cost.w_fall"),
+    ("creature.servo_frequency_ratio=-1", "creature.servo_frequency_ratio"),
     ("optimizer.popsiz=8", "popsiz"),
     ("+optimizer.max_generation=30", "did you mean optimizer.max_generations?"),
     ("optimizer.max_generation=30", "did you mean optimizer.max_generations?"),
