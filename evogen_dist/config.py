@@ -443,7 +443,8 @@ def to_yaml(cfg: Config) -> str:
 # Defaults that changed: a logged config without the key (from a version before it existed)
 # ran with this value, not today's default.
 FORMER_DEFAULTS = {"feedback.law": FeedbackLaw.open_loop.name, "validation.steer_deg": 0.0,
-                   "creature.limbs": LimbMode.learn.name, "sharing.flips": FlipRule.axes.name}
+                   "creature.limbs": LimbMode.learn.name, "sharing.flips": FlipRule.axes.name,
+                   "creature.servo_frequency_ratio": 0.0}
 
 
 def from_yaml(text: str) -> Config:

@@ -16,6 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import compose_config
 from evogen_dist.config import ConfigError, CreatureConfig, FeedbackConfig, SharingConfig
 from evogen_dist.creatures import Creature, build_creature
 from evogen_dist.creatures.geometry import posed
@@ -461,6 +462,21 @@ def test_derived_servos_are_stiff_enough_to_follow_the_fastest_gait(tmp_path: Pa
     assert not any(note.startswith("kp raised") for note in plain.notes)
     lenient, lenient_kp, _ = servos(0.5)  # a floor below the proportional kp changes nothing
     assert lenient_kp == plain_kp
+
+
+def test_a_run_logged_before_the_servo_floor_is_rebuilt_without_it() -> None:
+    """A logged config without creature.servo_frequency_ratio (an earlier version's) ran
+    with the proportional kp alone: resume and analysis read it as 0."""
+    from omegaconf import OmegaConf
+
+    from evogen_dist.config import from_yaml, to_yaml
+
+    cfg = compose_config("creature=mjcf", f"creature.path={DATA / 'ant_like.xml'}")
+    assert cfg.creature.servo_frequency_ratio == 2.0
+    assert from_yaml(to_yaml(cfg)).creature.servo_frequency_ratio == 2.0
+    logged = OmegaConf.to_container(OmegaConf.create(to_yaml(cfg)))
+    del logged["creature"]["servo_frequency_ratio"]
+    assert from_yaml(OmegaConf.to_yaml(logged)).creature.servo_frequency_ratio == 0.0
 
 
 def test_mesh_crawler_assets_travel_with_the_xml() -> None:
