@@ -1,10 +1,11 @@
 """Resume: continue a run from its file, bitwise as if it had never stopped.
 
-Three checks guard it, all before the file is touched: the overrides may change only the
+Four checks guard it, all before the file is touched: the overrides may change only the
 budget and the like (RESUMABLE_CHANGES), the run's genome entries and cost terms must be this
-version's, and the packages that make its numbers (PHYSICS_PACKAGES) must be the versions
-that started it. The driver then replays the logged generations through a fresh CMA-ES,
-checking each asked population against the logged one (`check_replayed`).
+version's, the packages that make its numbers (PHYSICS_PACKAGES) must be the versions that
+started it, and the creature model built from its config must be the one it logged. The
+driver then replays the logged generations through a fresh CMA-ES, checking each asked
+population against the logged one (`check_replayed`).
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ def check_resumable(path: str, header: RunHeader, allow_other_versions: bool = F
                     budget: OptimizerConfig | None = None) -> str | None:
     """Raise ResumeMismatch, before the file is touched, if the run at `path` logged other
     genome entries or cost terms than this version of evogen-dist makes, or was started with
-    other versions of PHYSICS_PACKAGES (unless allow_other_versions: then it only warns).
+    other versions of PHYSICS_PACKAGES or logged another creature model than the one built
+    now (unless allow_other_versions: then those two only warn).
     Returns why there is nothing to do when the run is finished and `budget` (the resumed
     config's) would not take it further, else None."""
     with open_run(path) as logged:
@@ -63,6 +65,16 @@ def check_resumable(path: str, header: RunHeader, allow_other_versions: bool = F
             "physics or search may differ, so the continuation would not be the run it "
             "claims to be; install the logged versions, or pass run.allow_other_versions=true "
             "to continue anyway")
+    if old.model_xml != header.model_xml:
+        built = (f"resume: {path} logs another creature model than this evogen-dist builds from "
+                 "its config (servos, pose or scenery built otherwise since the version that "
+                 f"started it, {old.versions.get('evogen-dist', 'unknown')})")
+        if not allow_other_versions:
+            raise ResumeMismatch(f"{built}, so the continuation would not be the run it claims "
+                                 "to be; continue it with that version, or pass "
+                                 "run.allow_other_versions=true to continue anyway")
+        log.warning("%s: the continuation simulates this version's model "
+                    "(run.allow_other_versions)", built)
     for name, what in (("genome_names", "genome entries"), ("term_names", "cost terms")):
         before, now = tuple(getattr(old, name)), tuple(getattr(header, name))
         if before != now:

@@ -156,6 +156,34 @@ def test_resume_of_a_run_with_other_cost_terms_is_one_line_and_touches_nothing(t
     assert path.read_bytes() == before
 
 
+def test_resume_of_a_run_whose_model_is_built_otherwise_now_is_refused_unless_insisted(
+        tmp_path):
+    """A run file whose logged model is not what this version builds from its config (as
+    after a change of the servos, here made by editing the logged XML) is refused in one
+    line before the file is touched; run.allow_other_versions=true continues it, warning."""
+    path = tmp_path / "run.h5"
+    proc = run_cli([*BUDGET, "optimizer.max_generations=1", f"run.path={path}"])
+    assert proc.returncode == 0, proc.stderr
+    with h5py.File(path, "a") as f:
+        xml = f.attrs["model_xml"]
+        edited = re.sub(r'forcerange="-([0-9.e+-]+) ', 'forcerange="-1 ', xml, count=1)
+        assert edited != xml
+        f.attrs["model_xml"] = edited
+    before = path.read_bytes()
+    refused = run_cli([f"resume={path}", "optimizer.max_generations=2"], timeout=60)
+    assert refused.returncode == 2, refused.stderr
+    lines = refused.stderr.strip().splitlines()
+    assert len(lines) == 1 and "another creature model" in lines[0], lines
+    assert "run.allow_other_versions=true" in lines[0] and "Traceback" not in refused.stderr
+    assert path.read_bytes() == before
+    insisted = run_cli([f"resume={path}", "optimizer.max_generations=2",
+                        "run.allow_other_versions=true"])
+    assert insisted.returncode == 0, insisted.stderr
+    assert "simulates this version's model" in insisted.stdout + insisted.stderr
+    with open_run(path) as run:
+        assert run.n_generations == 2
+
+
 def test_resume_under_other_physics_versions_is_refused_unless_insisted(tmp_path, uninterrupted):
     """A run started under another MuJoCo (here: its logged versions say 4.0.0 and numpy 1.0)
     is refused in one line naming both, before the file is touched; with
