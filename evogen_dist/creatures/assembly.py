@@ -46,10 +46,11 @@ def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
     for joint in draft.joints:
         torque = draft.torque_limits.get(joint, derived_torque)
         # A file's position servo keeps its stiffness; another torque limit from the file keeps
-        # the servo's stiffness in the built-ins' proportion to it, at least least_kp.
+        # the servo's stiffness in the built-ins' proportion to it, at least least_kp (which
+        # leaves the file's servos out).
         kp = draft.stiffness.get(joint, cfg.kp_scale * tau_ref * (
             torque / derived_torque if derived_torque > 0 else 1.0))
-        if joint not in draft.stiffness and least_kp.get(joint, 0.0) > kp:
+        if least_kp.get(joint, 0.0) > kp:
             kp = least_kp[joint]
             stiffened.append(joint)
         _add_servo(spec, joint, joint_range_of(bare, bare.joint(joint).id), kp=kp,
@@ -78,10 +79,11 @@ def finish(draft: Draft, cfg: CreatureConfig, timestep: float) -> Creature:
 
 def _least_stiffness(model: mujoco.MjModel, qpos: NDArray[np.float64], draft: Draft,
                      armature: float, ratio: float) -> dict[str, float]:
-    """{joint: kp (N m/rad)} at which the servo of each of the draft's joints has the natural
-    frequency sqrt(kp / I) = ratio x search.top_frequency, I (kg m^2) the joint's diagonal of
-    the joint-space inertia at the standing pose qpos (nq,) with its armature raised to
-    `armature`; the hip height is the mean of all the draft's legs'. {} for ratio 0."""
+    """{joint: kp (N m/rad)} at which the servo of each of the draft's joints without a
+    stiffness from the file (Draft.stiffness) has the natural frequency sqrt(kp / I) = ratio x
+    search.top_frequency, I (kg m^2) the joint's diagonal of the joint-space inertia at the
+    standing pose qpos (nq,) with its armature raised to `armature`; the hip height is the
+    mean of all the draft's legs'. {} for ratio 0."""
     if ratio <= 0:
         return {}
     data, inertia = posed(model, qpos)
@@ -91,7 +93,7 @@ def _least_stiffness(model: mujoco.MjModel, qpos: NDArray[np.float64], draft: Dr
                                float(np.linalg.norm(model.opt.gravity)))
     omega = 2.0 * np.pi * ratio * top  # rad/s
     least = {}
-    for joint in draft.joints:
+    for joint in [j for j in draft.joints if j not in draft.stiffness]:
         dof = int(model.jnt_dofadr[model.joint(joint).id])
         own = (inertia[dof] - model.dof_armature[dof]
                + max(model.dof_armature[dof], armature))
